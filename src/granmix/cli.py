@@ -1,0 +1,222 @@
+"""Command line: ``granmix run`` and ``granmix theory``. Thin: parse, validate, call the API.
+
+Bad input ends with one line on stderr (``granmix: error: ...``) and exit code 2, before anything
+is computed or written; a solver failure with one line and exit code 1, and no output file.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+
+from . import __version__, theory
+from .closures import make_closure
+from .config import load_config
+from .initial import INITIAL_CONDITIONS
+from .params import FIELD_DOCS, ParameterError, Parameters
+from .solve import METHODS
+from .steady import exact_steady_state
+
+__all__ = ["main", "cli"]
+
+
+def _parse_params(items: tuple[str, ...]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise ParameterError(f"--param expects NAME=VALUE, got {item!r}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _resolve(
+    config: Path | None, params: tuple[str, ...], size_ratio: float | None
+) -> tuple[Parameters, dict[str, Any]]:
+    """Defaults < config file < --param < --size-ratio."""
+    values: dict[str, Any] = {}
+    run: dict[str, Any] = {}
+    if config is not None:
+        values, run = load_config(config)
+    values.update(_parse_params(params))
+    if size_ratio is not None:
+        values["size_ratio"] = size_ratio
+    return Parameters.from_mapping(values), run
+
+
+_PARAM_HELP = "Set a canonical parameter (repeatable): " + "; ".join(
+    f"{k}: {v}" for k, v in FIELD_DOCS.items()
+)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="granmix")
+def cli() -> None:
+    """granmix: shear-driven mixing and size segregation of bidisperse granular layers."""
+
+
+@cli.command()
+@click.option("--size-ratio", type=float, default=None, help="R_d = d_l/d_s (>= 1). Default 2.")
+@click.option(
+    "--ic",
+    type=click.Choice(INITIAL_CONDITIONS),
+    default=None,
+    help="Start: stable (small grains at the bottom), unstable (on top), mixed.",
+)
+@click.option("--nz", type=int, default=None, help="Number of cells (default 250, the paper's).")
+@click.option(
+    "--method",
+    type=click.Choice(list(METHODS)),
+    default=None,
+    help="Integrator: BDF (default, implicit), Radau, RK45 (the paper's, slow).",
+)
+@click.option(
+    "--t-end", type=float, default=None, help="Final time in seconds (default: run until steady)."
+)
+@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_PARAM_HELP)
+@click.option(
+    "--config",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None,
+    help="TOML file with canonical names (see README).",
+)
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the run to this NetCDF file.",
+)
+@click.option(
+    "--plot",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write a figure of the run (PNG/PDF).",
+)
+def run(size_ratio, ic, nz, method, t_end, params, config, out, plot) -> None:
+    """Simulate one layer from a segregated (or mixed) start, to steady state or --t-end."""
+    from .io import write_netcdf
+    from .simulation import SolverError, simulate
+    from .solve import Solver
+
+    p, settings = _resolve(config, params, size_ratio)
+    ic = ic or settings.get("ic", "stable")
+    if ic not in INITIAL_CONDITIONS:
+        raise ParameterError(
+            f"ic={ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
+        )
+    nz = nz if nz is not None else settings.get("nz", 250)
+    method = method or settings.get("method", "BDF")
+    t_end = t_end if t_end is not None else settings.get("t_end")
+    solver = Solver(method=method)
+    for target in (out, plot):
+        if target is not None and target.exists() and target.is_dir():
+            raise ParameterError(f"output path {str(target)!r} is a folder, not a file")
+    try:
+        result = simulate(p, ic=ic, nz=nz, solver=solver, t_end=t_end)
+    except SolverError as exc:
+        click.echo(f"granmix: solver failed: {exc}", err=True)
+        sys.exit(1)
+    ds = result.to_dataset()
+    tr = result.trajectory
+    click.echo(
+        f"R_d={p.size_ratio:g} ic={ic} nz={nz} method={method}: {tr.status} after {tr.n_steps} "
+        f"steps ({tr.n_rhs} RHS, {tr.wall_time:.3f} s); t_hat_end={result.t_hat[-1]:.4g}"
+    )
+    for name in (
+        "Pe",
+        "S_inf",
+        "S_inf_theory",
+        "S_inf_exact",
+        "delta_m",
+        "delta_m_theory",
+        "delta_m_exact",
+        "tau_m",
+        "tau_m_hat",
+        "tau_m_diff",
+    ):
+        unit = ds[name].attrs["units"]
+        click.echo(f"  {name:15s} {float(ds[name]):.6g}" + (f" {unit}" if unit != "1" else ""))
+    click.echo(f"  mass drift      {result.mass_drift:.3g}")
+    if out is not None:
+        write_netcdf(ds, out)  # atomic; creates the folder
+        click.echo(f"wrote {out}")
+    if plot is not None:
+        from .plots import plot_run
+
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        plot_run(ds, plot)
+        click.echo(f"wrote {plot}")
+
+
+@cli.command(name="theory")
+@click.option("--size-ratio", type=float, default=None, help="R_d = d_l/d_s (>= 1).")
+@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_PARAM_HELP)
+@click.option(
+    "--config",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None,
+    help="TOML file with canonical names.",
+)
+def theory_cmd(size_ratio, params, config) -> None:
+    """Closed-form predictions for one parameter set (no time stepping)."""
+    p, _ = _resolve(config, params, size_ratio)
+    closure = make_closure(p)
+    pe = closure.Pe
+    rc, rc_neg = theory.critical_size_ratio(p)
+    exact = exact_steady_state(closure)
+    s_exact = 0.0 if exact is None else exact.S_inf
+    d_exact = 1.0 if exact is None else exact.mixing_layer()[2]
+    rows = [
+        ("size_ratio", p.size_ratio, "R_d"),
+        ("h", p.layer_height, "layer height [m]"),
+        ("Pe", pe, "eq. (Peclet) at phi_s = K"),
+        ("Pe_c", theory.PE_CRITICAL, "2 ln(2+sqrt3)"),
+        ("R_c", rc, "eq. (Rc), physical root"),
+        ("R_c_negative", rc_neg, "eq. (Rc), unphysical root"),
+        (
+            "S_inf_theory",
+            theory.segregation_steady_logistic(pe, p.small_fraction),
+            "eq. (SPe), logistic",
+        ),
+        ("S_inf_exact", s_exact, "exact steady state of the closure"),
+        (
+            "delta_m_theory",
+            float(theory.delta_m_theory(pe)) if pe > 0 else 1.0,
+            "eq. (delta_m), capped at 1",
+        ),
+        ("delta_m_exact", d_exact, "curvature edges of the exact steady state"),
+        ("delta_m_lithostatic_estimate", theory.delta_m_lithostatic(p), "eq. (delta_m_Pe_eff)"),
+    ]
+    for name, value, note in rows:
+        click.echo(f"{name:29s} {value:12.6g}   {note}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: run the CLI with one-line errors and no tracebacks for bad input."""
+    np.seterr(all="ignore")
+    try:
+        rc = cli.main(args=argv, prog_name="granmix", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        click.echo("granmix: aborted", err=True)
+        sys.exit(130)
+    except click.UsageError as exc:
+        msg = " ".join(exc.format_message().split())
+        click.echo(f"granmix: error: {msg}", err=True)
+        sys.exit(2)
+    except ParameterError as exc:
+        click.echo(f"granmix: error: {exc}", err=True)
+        sys.exit(2)
+    except NotImplementedError as exc:
+        click.echo(f"granmix: error: {exc}", err=True)
+        sys.exit(2)
+    sys.exit(rc if isinstance(rc, int) else 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,44 @@
+"""Initial small-grain profiles: stably or unstably segregated, or mixed, for any mean K."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .grid import Grid
+from .params import ParameterError
+
+__all__ = ["INITIAL_CONDITIONS", "initial_profile"]
+
+#: ``stable`` is the paper's "normally graded" start (small grains at the bottom, large on top);
+#: ``unstable`` its "inversely graded" start (small grains on top); ``mixed`` is uniform.
+INITIAL_CONDITIONS = ("stable", "unstable", "mixed")
+
+
+def _fraction_below(grid: Grid, level: float) -> NDArray[np.float64]:
+    """Fraction of each cell lying below z_hat = level (exact cell average of H(level - z))."""
+    lo = grid.faces[:-1]
+    return np.clip((level - lo) / grid.dz, 0.0, 1.0)
+
+
+def initial_profile(ic: str, grid: Grid, small_fraction: float = 0.5) -> NDArray[np.float64]:
+    """Cell averages of the initial phi_s for the named start, with depth mean K exactly.
+
+    Parameters
+    ----------
+    ic
+        ``"stable"``: phi_s = 1 for z_hat < K (small grains fill the bottom fraction K);
+        ``"unstable"``: phi_s = 1 for z_hat > 1 - K; ``"mixed"``: phi_s = K everywhere.
+    grid
+        The finite-volume grid.
+    small_fraction
+        K in (0, 1).
+    """
+    k = small_fraction
+    if ic == "stable":
+        return _fraction_below(grid, k)
+    if ic == "unstable":
+        return 1.0 - _fraction_below(grid, 1.0 - k)
+    if ic == "mixed":
+        return np.full(grid.nz, float(k))
+    raise ParameterError(f"ic={ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}")

@@ -1,0 +1,129 @@
+r"""The semi-discrete segregation–remixing equation: face fluxes, right-hand side, Jacobian.
+
+In the diffusive time t_D = t D_ref / h^2 and height z_hat = z/h, eq. (phi_nu) for the small grains
+reads
+
+.. math::
+    \partial_{t_D}\phi = \partial_{\hat z} Q, \qquad
+    Q = s(\phi,\hat z)\,\phi(1-\phi) + d(\phi,\hat z)\,\partial_{\hat z}\phi,
+    \qquad s = h f_{sl}/D_{ref}, \quad d = D_{sl}/D_{ref},
+
+with Q = 0 on both walls (zero total flux; Q is minus the upward flux of small grains). On the
+cell-centred grid, Q is evaluated on the faces with the central face value
+phi_f = (phi_i + phi_{i+1})/2, so the scheme is conservative (mass is kept to round-off) and second
+order. Central face values stay within [0, 1] only while the cell Peclet number Pe_max dz <= 2;
+coarser grids are refused with the nz that would work.
+
+The model knows no integrator: :class:`SegregationModel` exposes ``rhs``, ``jacobian`` and the face
+quantities that the variance budget needs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from .closures import Closure, make_closure
+from .grid import Grid
+from .params import ParameterError, Parameters
+
+__all__ = ["SegregationModel", "CELL_PECLET_LIMIT"]
+
+Array = NDArray[np.float64]
+
+#: Largest cell Peclet number Pe_max * dz for which central face values keep 0 <= phi <= 1.
+CELL_PECLET_LIMIT = 2.0
+
+
+class SegregationModel:
+    """Finite-volume right-hand side and tridiagonal Jacobian of eq. (phi_s_ndl) in t_D units.
+
+    Parameters
+    ----------
+    params
+        Physical parameters.
+    grid
+        The grid (default nz = 250, as the paper).
+    closure
+        Overrides the closure named by ``params.closure``.
+    """
+
+    def __init__(
+        self, params: Parameters, grid: Grid | None = None, closure: Closure | None = None
+    ) -> None:
+        self.params = params
+        self.grid = grid or Grid()
+        self.closure = closure or make_closure(params)
+        self.D_ref = self.closure.D_ref
+        self._s_scale = params.layer_height / self.D_ref
+        self._zf = self.grid.interior_faces
+        pe_max = self.closure.pe_max(self.grid.nz)
+        self.cell_peclet = pe_max * self.grid.dz
+        if self.cell_peclet > CELL_PECLET_LIMIT:
+            need = math.floor(pe_max / CELL_PECLET_LIMIT) + 1
+            raise ParameterError(
+                f"nz={self.grid.nz} is too coarse for size_ratio={params.size_ratio:g}: the cell "
+                f"Peclet number Pe_max*dz = {self.cell_peclet:.3g} exceeds {CELL_PECLET_LIMIT:g}, "
+                f"so central face values would make phi_s leave [0, 1]; use nz >= {need}"
+            )
+
+    # ------------------------------------------------------------------ coefficients on faces
+    def _face_coefficients(self, phi_f: Array) -> tuple[Array, Array, Array, Array]:
+        """s, ds/dphi, d, dd/dphi at the interior faces (last axis)."""
+        f, df = self.closure.velocity(phi_f, self._zf)
+        dd, ddd = self.closure.diffusivity(phi_f, self._zf)
+        return self._s_scale * f, self._s_scale * df, dd / self.D_ref, ddd / self.D_ref
+
+    def face_terms(self, phi: Array) -> tuple[Array, Array, Array]:
+        """Segregation flux s phi_f (1 - phi_f), diffusivity d and gradient on interior faces."""
+        phi_f = 0.5 * (phi[..., 1:] + phi[..., :-1])
+        grad = np.diff(phi, axis=-1) / self.grid.dz
+        s, _, d, _ = self._face_coefficients(phi_f)
+        return s * phi_f * (1.0 - phi_f), d, grad
+
+    def flux(self, phi: Array) -> Array:
+        """Total face flux Q on all nz + 1 faces (zero on the walls)."""
+        seg, d, grad = self.face_terms(phi)
+        q = np.zeros(phi.shape[:-1] + (phi.shape[-1] + 1,))
+        q[..., 1:-1] = seg + d * grad
+        return q
+
+    def rhs(self, phi: Array) -> Array:
+        """d phi / d t_D for cell averages phi (last axis is z)."""
+        return np.diff(self.flux(phi), axis=-1) / self.grid.dz
+
+    def jacobian_bands(self, phi: Array) -> tuple[Array, Array, Array]:
+        """Sub-, main and super-diagonal of d rhs / d phi (lengths nz - 1, nz, nz - 1)."""
+        dz = self.grid.dz
+        phi_f = 0.5 * (phi[1:] + phi[:-1])
+        grad = np.diff(phi) / dz
+        s, ds, d, dd = self._face_coefficients(phi_f)
+        # dQ_f/dphi_f (through the face value), then split onto the two neighbours.
+        half = 0.5 * (ds * phi_f * (1.0 - phi_f) + s * (1.0 - 2.0 * phi_f) + dd * grad)
+        dq_left = half - d / dz  # dQ_{i+1/2} / dphi_i
+        dq_right = half + d / dz  # dQ_{i+1/2} / dphi_{i+1}
+        main = np.zeros(phi.shape[-1])
+        main[:-1] += dq_left
+        main[1:] -= dq_right
+        upper = dq_right / dz
+        lower = -dq_left / dz
+        return lower, main / dz, upper
+
+    def jacobian(self, phi: Array) -> sp.csc_matrix:
+        """The tridiagonal Jacobian as a sparse matrix (for implicit integrators)."""
+        lower, main, upper = self.jacobian_bands(phi)
+        return sp.diags([lower, main, upper], [-1, 0, 1], format="csc")
+
+    # ------------------------------------------------------------------ time units
+    @property
+    def seconds_per_t_diff(self) -> float:
+        """h^2 / D_ref [s]: one unit of t_D."""
+        return self.params.layer_height**2 / self.D_ref
+
+    @property
+    def t_hat_per_t_diff(self) -> float:
+        """t_hat / t_D = h f_ref / D_ref = Pe(K) (zero when R_d = 1)."""
+        return self.closure.f_ref * self.params.layer_height / self.D_ref

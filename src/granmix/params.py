@@ -1,0 +1,222 @@
+"""Physical parameters of a sheared bidisperse granular layer.
+
+:class:`Parameters` is a frozen, self-validating record holding the paper's Table 1 as defaults.
+Only *inputs* are stored; derived quantities (layer height, shear rate, small-grain diameter) are
+properties, so a parameter set can never be internally inconsistent.
+
+Field names are the canonical names used by the CLI (``--param NAME=VALUE``), TOML config files
+and the attributes of every output file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["CLOSURES", "ParameterError", "Parameters", "FIELD_DOCS"]
+
+#: Closure names accepted by ``Parameters.closure`` (the registry lives in :mod:`granmix.closures`).
+CLOSURES = ("trewhela2021", "constant")
+
+
+class ParameterError(ValueError):
+    """An input value outside its accepted range; the message names the parameter and the range."""
+
+
+#: One-line description and unit of every canonical field (used in docs, CLI help, file attrs).
+FIELD_DOCS: dict[str, str] = {
+    "size_ratio": "particle-size ratio R_d = d_l/d_s [-], >= 1",
+    "d_large": "large-grain diameter d_l [m]",
+    "rho_grain": "intrinsic grain density rho_* [kg m-3]",
+    "phi_solid": "solid volume fraction Phi [-], in (0, 1]",
+    "g": "gravitational acceleration [m s-2]",
+    "p0": "wall pressure p_0 [Pa]",
+    "u0": "top-wall speed u_0 [m s-1]",
+    "mu1": "static friction coefficient mu_1 of mu(I) [-]",
+    "mu2": "limiting friction coefficient mu_2 of mu(I) [-], > mu1",
+    "I0": "inertial-number scale I_0 of mu(I) [-]",
+    "mu_w": "wall friction coefficient mu_w [-], > mu1",
+    "A": "diffusivity coefficient A of D_sl = A gdot dbar^2 [-]",
+    "B": "segregation coefficient B of f_sl [-]",
+    "E": "segregation coupling coefficient E of f_sl [-], >= 0",
+    "small_fraction": "depth-mean small-grain concentration K [-], in (0, 1)",
+    "closure": "segregation/diffusion closure: " + " | ".join(CLOSURES),
+}
+
+
+def _check_finite(name: str, value: float) -> float:
+    if isinstance(value, (bool, str, bytes)):
+        raise ParameterError(f"{name} must be a real number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def _check_range(
+    name: str,
+    value: float,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = True,
+    hi_open: bool = True,
+) -> None:
+    ok_lo = lo is None or (value > lo if lo_open else value >= lo)
+    ok_hi = hi is None or (value < hi if hi_open else value <= hi)
+    if ok_lo and ok_hi:
+        return
+    left = "(" if lo_open else "["
+    right = ")" if hi_open else "]"
+    lo_s = "-inf" if lo is None else f"{lo:g}"
+    hi_s = "inf" if hi is None else f"{hi:g}"
+    raise ParameterError(
+        f"{name}={value:g} is outside the accepted range {left}{lo_s}, {hi_s}{right}"
+        f" ({FIELD_DOCS[name]})"
+    )
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """Material, wall and closure parameters (SI units), Table 1 of the paper as defaults.
+
+    Parameters
+    ----------
+    size_ratio
+        R_d = d_l / d_s >= 1. ``1`` is valid (monodisperse: no segregation). Default 2, the paper's
+        worked example (Figs 2 and 4A).
+    d_large
+        Large-grain diameter d_l [m]. The small grains have d_s = d_l / R_d (the paper's table
+        prints "d_s = R_d d_l", a slip: R_d = d_l/d_s > 1 by definition).
+    rho_grain
+        Intrinsic grain density rho_* [kg m-3].
+    phi_solid
+        Solid volume fraction Phi, in (0, 1].
+    g
+        Gravitational acceleration [m s-2].
+    p0
+        Confining pressure at the top wall [Pa]; uniform through the layer in the paper's runs.
+    u0
+        Speed of the top wall [m s-1]; the shear rate is u0 / h.
+    mu1, mu2, I0
+        mu(I) rheology (Barker et al. 2017 glass beads). mu1 enters the layer height; mu2 and I0
+        are kept for rheology-driven shear profiles.
+    mu_w
+        Wall friction coefficient; must exceed mu1 or no layer flows.
+    A
+        Diffusivity coefficient (Utter & Behringer 2004).
+    B, E
+        Segregation coefficients of Trewhela et al. (2021).
+    small_fraction
+        K, the depth-mean small-grain concentration, in (0, 1). Default 1/2.
+    closure
+        Name of the segregation/diffusion closure (see :mod:`granmix.closures`).
+    """
+
+    size_ratio: float = 2.0
+    d_large: float = 143e-6
+    rho_grain: float = 2500.0
+    phi_solid: float = 0.6
+    g: float = 9.81
+    p0: float = 1000.0
+    u0: float = 1.0
+    mu1: float = 0.342
+    mu2: float = 0.557
+    I0: float = 0.069
+    mu_w: float = 0.8
+    A: float = 0.108
+    B: float = 0.374
+    E: float = 2.096
+    small_fraction: float = 0.5
+    closure: str = field(default="trewhela2021")
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if f.name == "closure":
+                continue
+            object.__setattr__(self, f.name, _check_finite(f.name, getattr(self, f.name)))
+        _check_range("size_ratio", self.size_ratio, lo=1.0, lo_open=False)
+        for name in ("d_large", "rho_grain", "g", "p0", "u0", "A", "B", "mu1", "I0"):
+            _check_range(name, getattr(self, name), lo=0.0)
+        _check_range("E", self.E, lo=0.0, lo_open=False)
+        _check_range("phi_solid", self.phi_solid, lo=0.0, hi=1.0, hi_open=False)
+        _check_range("small_fraction", self.small_fraction, lo=0.0, hi=1.0)
+        if self.mu_w <= self.mu1:
+            raise ParameterError(
+                f"mu_w={self.mu_w:g} must exceed mu1={self.mu1:g}: with mu_w <= mu1 the wall "
+                "stress cannot shear the layer (no flowing layer, h <= 0)"
+            )
+        if self.mu2 <= self.mu1:
+            raise ParameterError(
+                f"mu2={self.mu2:g} must exceed mu1={self.mu1:g} (mu(I) rises from mu1 to mu2)"
+            )
+        if self.closure not in CLOSURES:
+            raise ParameterError(
+                f"closure={self.closure!r} is not known; choose one of: {', '.join(CLOSURES)}"
+            )
+
+    # ----------------------------------------------------------------- construction helpers
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """The canonical parameter names, in declaration order."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], base: Parameters | None = None) -> Parameters:
+        """Build from a mapping of canonical names (config file, CLI ``--param``).
+
+        Unknown names are rejected with the list of accepted names. String values are converted
+        to numbers for the numeric fields, so ``{"p0": "500"}`` works.
+        """
+        names = cls.field_names()
+        unknown = sorted(set(values) - set(names))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter {unknown[0]!r}; accepted names: {', '.join(names)}"
+            )
+        clean: dict[str, Any] = {}
+        for key, val in values.items():
+            if key == "closure":
+                clean[key] = str(val)
+            elif isinstance(val, str):
+                try:
+                    clean[key] = float(val)
+                except ValueError:
+                    raise ParameterError(f"{key} must be a real number, got {val!r}") from None
+            else:
+                clean[key] = val
+        return dataclasses.replace(base or cls(), **clean)
+
+    def replace(self, **changes: Any) -> Parameters:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Canonical name -> value, for file attributes and stable case ids."""
+        return dataclasses.asdict(self)
+
+    # ----------------------------------------------------------------- derived quantities
+    @property
+    def layer_height(self) -> float:
+        """Flowing-layer height h = (mu_w/mu1 - 1) p0 / (rho_* g Phi) [m] (Section 2)."""
+        return (self.mu_w / self.mu1 - 1.0) * self.p0 / (self.rho_grain * self.g * self.phi_solid)
+
+    @property
+    def shear_rate(self) -> float:
+        """Uniform shear rate gdot = u0 / h [s-1]."""
+        return self.u0 / self.layer_height
+
+    @property
+    def d_small(self) -> float:
+        """Small-grain diameter d_s = d_l / R_d [m] (the table's "d_s = R_d d_l" is a slip)."""
+        return self.d_large / self.size_ratio
+
+    @property
+    def chi_d(self) -> float:
+        """Size-asymmetry coefficient chi_d = (R_d - 1)/R_d, so dbar = (1 - chi_d phi_s) d_l."""
+        return (self.size_ratio - 1.0) / self.size_ratio

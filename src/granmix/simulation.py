@@ -1,0 +1,258 @@
+"""One run: parameters -> model -> solver -> diagnostics, collected in a :class:`Run`.
+
+Time units (all three are in every result):
+
+- ``t`` in seconds;
+- ``t_hat = t f_ref / h`` with f_ref = f_sl at phi_s = K (and dbar at K): the segregation time
+  used in the paper's Figs 2-3. The paper does not say at which phi its f_sl is evaluated; K is
+  our choice. It is zero when R_d = 1 (nothing segregates);
+- ``t_diff = t D_ref / h^2 = t_hat / Pe``: the diffusive time of Section 5.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import theory
+from .diagnostics import (
+    degree_of_segregation,
+    mixing_layer,
+    tau_max_mixing,
+    variance_budget,
+)
+from .grid import Grid
+from .initial import initial_profile
+from .model import SegregationModel
+from .params import ParameterError, Parameters
+from .solve import Solver, Trajectory, integrate
+from .steady import ExactSteadyState, exact_steady_state
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+__all__ = ["Run", "SolverError", "simulate"]
+
+Array = NDArray[np.float64]
+
+
+class SolverError(RuntimeError):
+    """The integration failed; the message says where and what to try."""
+
+
+@dataclass
+class Run:
+    """The result of :func:`simulate`: samples, diagnostics and solver statistics."""
+
+    params: Parameters
+    ic: str
+    model: SegregationModel
+    solver: Solver
+    trajectory: Trajectory
+    phi0: Array
+    exact: ExactSteadyState | None = field(repr=False)
+
+    # ------------------------------------------------------------------ axes
+    @property
+    def grid(self) -> Grid:
+        return self.model.grid
+
+    @property
+    def status(self) -> str:
+        return self.trajectory.status
+
+    @property
+    def success(self) -> bool:
+        return self.trajectory.success
+
+    @property
+    def steady(self) -> bool:
+        return self.trajectory.status == "steady"
+
+    @property
+    def t_diff(self) -> Array:
+        return self.trajectory.t
+
+    @property
+    def t(self) -> Array:
+        return self.trajectory.t * self.model.seconds_per_t_diff
+
+    @property
+    def t_hat(self) -> Array:
+        return self.trajectory.t * self.model.t_hat_per_t_diff
+
+    @property
+    def z_hat(self) -> Array:
+        return self.grid.centres
+
+    @property
+    def z(self) -> Array:
+        return self.grid.centres * self.params.layer_height
+
+    @property
+    def phi(self) -> Array:
+        """phi_s at the sample times, shape (time, z)."""
+        return self.trajectory.phi
+
+    @property
+    def phi_final(self) -> Array:
+        return self.trajectory.phi[-1]
+
+    # ------------------------------------------------------------------ time series
+    @cached_property
+    def S(self) -> Array:
+        return degree_of_segregation(self.phi, self.params.small_fraction)
+
+    @property
+    def M(self) -> Array:
+        return 1.0 - self.S
+
+    @cached_property
+    def _budget(self) -> tuple[Array, Array]:
+        prod, diss = variance_budget(self.model, self.phi, self.params.small_fraction)
+        per_s = 1.0 / self.model.seconds_per_t_diff
+        return prod * per_s, diss * per_s
+
+    @property
+    def production(self) -> Array:
+        """Production of S by segregation, first term of eq. (evolution-eq-seg-2) [s-1]."""
+        return self._budget[0]
+
+    @property
+    def dissipation(self) -> Array:
+        """Destruction of S by diffusive remixing, second term of eq. (evolution-eq-seg-2) [s-1]."""
+        return self._budget[1]
+
+    @property
+    def mass(self) -> Array:
+        return np.mean(self.phi, axis=-1)
+
+    @property
+    def mass_drift(self) -> float:
+        """max |mean(phi) - mean(phi0)| over the samples."""
+        return float(np.max(np.abs(self.mass - np.mean(self.phi0))))
+
+    # ------------------------------------------------------------------ scalars
+    @property
+    def Pe(self) -> float:
+        return self.model.closure.Pe
+
+    @property
+    def S_inf(self) -> float:
+        """S of the final state if it is steady, else NaN."""
+        return float(self.S[-1]) if self.steady else float("nan")
+
+    @property
+    def S_inf_theory(self) -> float:
+        """eq. (SPe) at Pe(K) (its K-generalisation when K != 1/2)."""
+        return theory.segregation_steady_logistic(self.Pe, self.params.small_fraction)
+
+    @property
+    def S_inf_exact(self) -> float:
+        return 0.0 if self.exact is None else self.exact.S_inf
+
+    @cached_property
+    def mixing_layer(self) -> tuple[float, float, float]:
+        """(z1, z2, delta_m) of the final profile (NaN if not steady)."""
+        if not self.steady:
+            return (float("nan"),) * 3
+        return mixing_layer(self.phi_final)
+
+    @property
+    def delta_m(self) -> float:
+        return self.mixing_layer[2]
+
+    @property
+    def delta_m_theory(self) -> float:
+        return float(theory.delta_m_theory(self.Pe)) if self.Pe > 0 else 1.0
+
+    @cached_property
+    def mixing_layer_exact(self) -> tuple[float, float, float]:
+        return (0.0, 1.0, 1.0) if self.exact is None else self.exact.mixing_layer()
+
+    @property
+    def delta_m_exact(self) -> float:
+        return self.mixing_layer_exact[2]
+
+    @cached_property
+    def tau_m_diff(self) -> float:
+        """Time to maximum mixing in t_D units (see :func:`~granmix.diagnostics.tau_max_mixing`).
+
+        For a stable start, M_inf is the run's own steady value when it reached steady state,
+        otherwise the exact steady value.
+        """
+        tr = self.trajectory
+        s_inf = self.S_inf if self.steady else self.S_inf_exact
+        return tau_max_mixing(tr.t_steps, tr.observed[:, 0], tr.observed[:, 1], self.ic, s_inf)
+
+    @property
+    def tau_m(self) -> float:
+        return self.tau_m_diff * self.model.seconds_per_t_diff
+
+    @property
+    def tau_m_hat(self) -> float:
+        return self.tau_m_diff * self.model.t_hat_per_t_diff
+
+    def to_dataset(self) -> xr.Dataset:
+        """The run as a labelled :class:`xarray.Dataset` (the NetCDF file contract)."""
+        from .io import run_to_dataset
+
+        return run_to_dataset(self)
+
+
+def simulate(
+    params: Parameters | None = None,
+    ic: str = "stable",
+    nz: int = 250,
+    method: str = "BDF",
+    t_end: float | None = None,
+    solver: Solver | None = None,
+    throw: bool = True,
+) -> Run:
+    """Simulate the segregation–remixing equation (eq. phi_nu) from a segregated or mixed start.
+
+    Parameters
+    ----------
+    params
+        Physical parameters (default: Table 1 with R_d = 2).
+    ic
+        ``"stable"`` (small grains at the bottom), ``"unstable"`` (small grains on top) or
+        ``"mixed"``.
+    nz
+        Number of cells (the paper: 250).
+    method
+        ``"BDF"`` (default), ``"Radau"`` or ``"RK45"`` (the paper's method); ignored if
+        ``solver`` is given.
+    t_end
+        Final time in seconds; ``None`` runs until steady.
+    solver
+        Full control over tolerances and stopping.
+    throw
+        Raise :class:`SolverError` on failure (default); with ``False`` return the failed run
+        (``run.status == "failed"``, ``run.trajectory.message`` says why).
+    """
+    params = params or Parameters()
+    solver = solver or Solver(method=method)
+    model = SegregationModel(params, Grid(nz))
+    phi0 = initial_profile(ic, model.grid, params.small_fraction)
+    if t_end is not None:
+        if not (np.isfinite(t_end) and t_end > 0):
+            raise ParameterError(f"t_end={t_end!r} s is outside the accepted range (0, inf)")
+        t_end = t_end / model.seconds_per_t_diff
+    k = params.small_fraction
+    sigma2 = k * (1.0 - k)
+
+    def observer(_t: float, phi: Array, dphi: Array) -> tuple[float, float]:
+        s = degree_of_segregation(phi, k)
+        ds = 2.0 * np.mean((phi - np.mean(phi)) * dphi) / sigma2
+        return float(s), float(ds)
+
+    traj = integrate(model, phi0, solver, t_end, observer)
+    if throw and not traj.success:
+        raise SolverError(traj.message)
+    exact = exact_steady_state(model.closure) if model.closure.exact_steady_state else None
+    return Run(params, ic, model, solver, traj, phi0, exact)

@@ -1,0 +1,262 @@
+"""Time integrators for the semi-discrete model, with a steady-state stop and honest status.
+
+A :class:`Solver` is a small immutable description of *how* to integrate (method, tolerances,
+stopping rule); :func:`integrate` runs it on a :class:`~granmix.model.SegregationModel`. The loop
+steps one of scipy's adaptive integrators itself, so that it can
+
+- stop when the state is steady, i.e. when ``max |d phi / d t_fast| < steady_tol`` (measured as the
+  secant rate max |phi_{n+1} - phi_n| / (t_{n+1} - t_n) over the last accepted step) where t_fast is
+  the faster of the two transport time scales, h/f_ref (segregation, the t_hat unit) and h^2/D_ref
+  (diffusion, the t_D unit). For Pe >= 1 this is the rate per unit t_hat, for Pe < 1 (and for
+  R_d = 1, where nothing segregates) the rate per unit t_D;
+- keep a bounded, uniformly spaced sample of the state from the per-step dense output, whatever
+  the number of steps (the paper's RK45 takes ~10^5 steps: storing them all would cost GBs);
+- call an observer on every accepted step (used for S(t) and its exact rate dS/dt, which the
+  diagnostics interpolate as a cubic Hermite dense output of S);
+- report failure (non-finite state, step-size underflow, too many steps, no steady state by
+  ``t_max``) as a status with a message, never as a good-looking result.
+
+Time inside the solver is the diffusive time t_D = t D_ref / h^2.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.integrate as si
+from numpy.typing import NDArray
+
+from .model import SegregationModel
+from .params import ParameterError
+
+__all__ = ["METHODS", "Solver", "Trajectory", "integrate"]
+
+Array = NDArray[np.float64]
+
+#: Implicit methods use the model's analytic tridiagonal Jacobian. RK45 is the paper's method.
+METHODS = {"BDF": si.BDF, "Radau": si.Radau, "RK45": si.RK45}
+_IMPLICIT = {"BDF", "Radau"}
+
+Observer = Callable[[float, Array, Array], tuple[float, ...]]
+
+
+@dataclass(frozen=True)
+class Solver:
+    """How to integrate.
+
+    Parameters
+    ----------
+    method
+        ``"BDF"`` (default; variable-order implicit, analytic Jacobian), ``"Radau"`` (implicit,
+        5th order) or ``"RK45"`` (explicit Dormand–Prince, the paper's method: stable steps only,
+        about 10^5 steps to steady state at R_d = 2, nz = 250).
+    rtol, atol
+        Local error tolerances of the adaptive step control.
+    steady_tol
+        Steady when max |d phi/d t_fast| < steady_tol (see the module docstring).
+    max_steps
+        Give up after this many accepted steps.
+    t_max_diff
+        When running to steady state, give up at this t_D (units of h^2/D_ref).
+    n_out
+        Number of output samples when ``t_end`` is given; when running to steady state the
+        sample is uniformly spaced with between ``n_out`` and ``2 n_out`` points.
+    """
+
+    method: str = "BDF"
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    steady_tol: float = 1e-8
+    max_steps: int = 5_000_000
+    t_max_diff: float = 1e3
+    n_out: int = 201
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ParameterError(
+                f"method={self.method!r} is not known; choose one of: {', '.join(METHODS)}"
+            )
+        for name in ("rtol", "atol", "steady_tol", "t_max_diff"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ParameterError(f"{name}={v!r} is outside the accepted range (0, inf)")
+        if not (1e-14 <= self.rtol < 1):
+            raise ParameterError(f"rtol={self.rtol:g} is outside the accepted range [1e-14, 1)")
+        if int(self.max_steps) < 1:
+            raise ParameterError(
+                f"max_steps={self.max_steps} is outside the accepted range [1, inf)"
+            )
+        if int(self.n_out) < 3:
+            raise ParameterError(f"n_out={self.n_out} is outside the accepted range [3, inf)")
+
+
+@dataclass
+class Trajectory:
+    """Raw integration output (times in t_D)."""
+
+    t: Array  #: sample times
+    phi: Array  #: states at the sample times, shape (len(t), nz)
+    t_steps: Array  #: accepted step ends (t = 0 included)
+    observed: Array  #: observer values at t_steps, shape (len(t_steps), k)
+    status: str  #: "steady", "t_end" or "failed"
+    message: str
+    n_steps: int
+    n_rhs: int
+    n_jac: int
+    n_lu: int
+    wall_time: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.status != "failed"
+
+
+class _NonFinite(ArithmeticError):
+    pass
+
+
+class _Sampler:
+    """Uniformly spaced samples from per-step dense output; halves itself when it grows too big."""
+
+    def __init__(self, dt: float, cap: int | None) -> None:
+        self.dt, self.cap = dt, cap
+        self.t: list[float] = []
+        self.y: list[Array] = []
+        self.k_next = 0
+
+    def add_step(self, t_new: float, dense: Callable[[Array], Array]) -> None:
+        while self.k_next * self.dt <= t_new * (1 + 1e-14):
+            self.t.append(self.k_next * self.dt)
+            self.y.append(dense(self.k_next * self.dt))
+            self.k_next += 1
+            if self.cap is not None and len(self.t) > 2 * self.cap:
+                self.t, self.y = self.t[::2], self.y[::2]
+                self.dt *= 2.0
+                self.k_next = len(self.t)
+
+
+def integrate(
+    model: SegregationModel,
+    phi0: Array,
+    solver: Solver | None = None,
+    t_end: float | None = None,
+    observer: Observer | None = None,
+) -> Trajectory:
+    """Integrate the model from ``phi0`` to ``t_end`` (t_D units) or, if ``None``, to steady state.
+
+    Parameters
+    ----------
+    model
+        The semi-discrete model.
+    phi0
+        Initial cell averages.
+    solver
+        Method and stopping rule; default :class:`Solver()`.
+    t_end
+        Final time in t_D, or ``None`` to stop at steady state.
+    observer
+        Called as ``observer(t, phi, dphi_dt)`` on t = 0 and every accepted step; its tuple of
+        floats is stored in :attr:`Trajectory.observed`.
+    """
+    solver = solver or Solver()
+    if t_end is not None and not (np.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end={t_end!r} is outside the accepted range (0, inf)")
+    phi0 = np.asarray(phi0, dtype=float)
+    rate_scale = min(1.0, 1.0 / model.t_hat_per_t_diff) if model.t_hat_per_t_diff > 0 else 1.0
+    t_bound = t_end if t_end is not None else solver.t_max_diff
+
+    def fun(t: float, y: Array) -> Array:
+        out = model.rhs(y)
+        if not np.all(np.isfinite(out)):
+            # scipy's explicit step control loops forever on a NaN error norm: stop here
+            raise _NonFinite(f"non-finite right-hand side at t_D={t:.6g}")
+        return out
+
+    kwargs = {}
+    if solver.method in _IMPLICIT:
+        kwargs["jac"] = lambda _t, y: model.jacobian(y)
+    start = time.perf_counter()
+    if not np.all(np.isfinite(model.rhs(phi0))):
+        raise ParameterError("the initial profile gives a non-finite right-hand side")
+    ode = METHODS[solver.method](
+        fun, 0.0, phi0, t_bound, rtol=solver.rtol, atol=solver.atol, **kwargs
+    )
+    if t_end is not None:
+        sampler = _Sampler(t_end / (solver.n_out - 1), None)
+    else:
+        sampler = _Sampler(1e-6, solver.n_out)
+    sampler.add_step(0.0, lambda _t: phi0.copy())
+
+    t_steps = [0.0]
+    dydt0 = model.rhs(phi0)
+    obs = [observer(0.0, phi0, dydt0)] if observer else []
+    status, message, n_extra = "failed", "", 1
+    n_steps = 0
+    y_prev = phi0.copy()
+    while True:
+        try:
+            err = ode.step()
+        except _NonFinite as exc:
+            message = f"{exc} after {n_steps} steps"
+            break
+        if err is not None or ode.status == "failed":
+            message = f"{solver.method} failed at t_D={ode.t:.6g}: {err or 'step failed'}"
+            break
+        n_steps += 1
+        y = ode.y
+        if not np.all(np.isfinite(y)):
+            message = f"non-finite phi_s at t_D={ode.t:.6g} after {n_steps} steps"
+            break
+        sampler.add_step(ode.t, ode.dense_output())
+        dydt = model.rhs(y)
+        n_extra += 1
+        # The steady test uses the secant rate over the step just taken, not rhs(y): an implicit
+        # method's Newton iterate carries a noise of ~ rtol * atol that the stiff Jacobian
+        # (||J|| ~ 4 nz^2) amplifies into a floor of rhs(y) near 1e-8; the secant is smooth.
+        rate = np.max(np.abs(y - y_prev)) / (ode.t - t_steps[-1]) * rate_scale
+        y_prev = y.copy()
+        t_steps.append(ode.t)
+        if observer:
+            obs.append(observer(ode.t, y, dydt))
+        if t_end is None and rate < solver.steady_tol:
+            status, message = "steady", f"steady state (max rate < {solver.steady_tol:g})"
+            break
+        if ode.status == "finished":
+            if t_end is None:
+                message = (
+                    f"no steady state by t_D={solver.t_max_diff:g} (max rate "
+                    f"{rate:.3g} >= steady_tol="
+                    f"{solver.steady_tol:g}); raise t_max_diff or loosen steady_tol"
+                )
+            else:
+                status, message = "t_end", "reached t_end"
+            break
+        if n_steps >= solver.max_steps:
+            message = (
+                f"maximum number of steps ({solver.max_steps}) reached at t_D={ode.t:.6g}; "
+                "increase max_steps or use an implicit method"
+            )
+            break
+    wall = time.perf_counter() - start
+    t_s = list(sampler.t)
+    y_s = list(sampler.y)
+    if status != "failed" and (not t_s or t_s[-1] < ode.t * (1 - 1e-12)):
+        t_s.append(ode.t)
+        y_s.append(ode.y.copy())
+    return Trajectory(
+        t=np.asarray(t_s),
+        phi=np.asarray(y_s),
+        t_steps=np.asarray(t_steps),
+        observed=np.asarray(obs, dtype=float).reshape(len(t_steps), -1),
+        status=status,
+        message=message,
+        n_steps=n_steps,
+        n_rhs=int(ode.nfev) + n_extra,
+        n_jac=int(getattr(ode, "njev", 0)),
+        n_lu=int(getattr(ode, "nlu", 0)),
+        wall_time=wall,
+    )

@@ -1,0 +1,135 @@
+"""The paper's closed-form results, one function per formula (equation named in each docstring)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.special import expit
+
+from .closures import peclet_prefactor
+from .params import Parameters
+
+__all__ = [
+    "PE_CRITICAL",
+    "peclet_critical",
+    "critical_size_ratio",
+    "segregation_steady",
+    "segregation_steady_logistic",
+    "logistic_centre",
+    "logistic_profile",
+    "delta_m_theory",
+    "peclet_effective_lithostatic",
+    "delta_m_lithostatic",
+    "tau_m_asymptotes",
+]
+
+Array = NDArray[np.float64]
+
+
+def peclet_critical() -> float:
+    """Pe_c = 2 ln(2 + sqrt 3) ~= 2.634: the Pe at which eq. (delta_m) gives delta_m = 1."""
+    return 2.0 * math.log(2.0 + math.sqrt(3.0))
+
+
+PE_CRITICAL = peclet_critical()
+
+
+def critical_size_ratio(params: Parameters) -> tuple[float, float]:
+    """Both roots R_c of eq. (Rc): Pe(phi = K; R_c) = Pe_c (the positive root is the physical one).
+
+    eq. (Rc) is written for K = 1/2 ("1/2 E"); here the factor is (1 - K), which reduces to it.
+    Returns ``(R_c, R_c_negative)``.
+    """
+    p0 = peclet_prefactor(params)
+    qa = p0 * params.E * (1.0 - params.small_fraction)
+    qb = p0
+    if qa == 0.0:
+        x = PE_CRITICAL / qb
+        return 1.0 + x, float("nan")
+    disc = math.sqrt(qb * qb + 4.0 * qa * PE_CRITICAL)
+    x_pos = 2.0 * PE_CRITICAL / (qb + disc)  # = (-qb + disc)/(2 qa) without cancellation
+    x_neg = (-qb - disc) / (2.0 * qa)
+    return 1.0 + x_pos, 1.0 + x_neg
+
+
+def segregation_steady(pe: ArrayLike) -> Array:
+    """S_inf = 1 - (4/Pe) tanh(Pe/4), eq. (SPe) (constant Pe, K = 1/2); S_inf(0) = 0."""
+    pe = np.asarray(pe, dtype=float)
+    safe = np.where(pe > 1e-8, pe, 1.0)
+    return np.where(pe > 1e-8, 1.0 - 4.0 / safe * np.tanh(safe / 4.0), pe**2 / 48.0)
+
+
+def logistic_centre(pe: float, small_fraction: float = 0.5) -> float:
+    """Centre z_c of the constant-Pe steady logistic whose depth mean is exactly K.
+
+    eq. (phisan) centres the profile at K, which conserves mass only for K = 1/2 (or Pe -> inf).
+    The mass condition gives exp(Pe z_c) = (e^{Pe K} - 1)/(1 - e^{-Pe (1 - K)}).
+    """
+    k = small_fraction
+    if pe <= 0:
+        return k
+    return (math.log(math.expm1(pe * k)) - math.log(-math.expm1(-pe * (1.0 - k)))) / pe
+
+
+def logistic_profile(z_hat: ArrayLike, pe: float, small_fraction: float = 0.5) -> Array:
+    """The steady profile for constant Pe, eq. (phisan), centred so that its mean is K."""
+    zc = logistic_centre(pe, small_fraction)
+    return expit(pe * (zc - np.asarray(z_hat, dtype=float)))
+
+
+def segregation_steady_logistic(pe: float, small_fraction: float = 0.5) -> float:
+    """S_inf of the constant-Pe logistic with mean K; equals eq. (SPe) when K = 1/2.
+
+    int phi (1 - phi) dz = (phi(0) - phi(1))/Pe because phi' = -Pe phi (1 - phi).
+    """
+    k = small_fraction
+    if pe <= 0:
+        return 0.0
+    zc = logistic_centre(pe, k)
+    mixed = (expit(pe * zc) - expit(pe * (zc - 1.0))) / pe
+    return float(1.0 - mixed / (k * (1.0 - k)))
+
+
+def delta_m_theory(pe: ArrayLike, saturate: bool = True) -> Array:
+    """delta_m = 2 ln(2 + sqrt 3)/Pe ~= 2.634/Pe, eqs. (delta_m) and (delta_Pe_ctn).
+
+    With ``saturate`` the value is capped at 1: below Pe_c the edges of eq. (z1z2_mix) fall
+    outside the layer and the mixing layer spans it (Section 4).
+    """
+    pe = np.asarray(pe, dtype=float)
+    with np.errstate(divide="ignore"):
+        d = PE_CRITICAL / pe
+    return np.minimum(d, 1.0) if saturate else d
+
+
+def peclet_effective_lithostatic(params: Parameters) -> float:
+    """Pe_eff = B (R_d-1) [1 + E (R_d-1)/2] / (A Phi (1 - K)), eq. (Pe_eff_feedback2).
+
+    eq. (Pe(z)) at z_hat = K and phi_s = 1/2, i.e. lithostatic pressure p = rho Phi g h (1 - z).
+    """
+    r1 = params.size_ratio - 1.0
+    return (
+        params.B
+        * r1
+        * (1.0 + 0.5 * params.E * r1)
+        / (params.A * params.phi_solid * (1.0 - params.small_fraction))
+    )
+
+
+def delta_m_lithostatic(params: Parameters, saturate: bool = True) -> float:
+    """delta_m ~= 2 A Phi (1-K) ln(2+sqrt3) / (B (R_d-1)[1 + E (R_d-1)/2]), eq. (delta_m_Pe_eff)."""
+    pe = peclet_effective_lithostatic(params)
+    return float(delta_m_theory(pe, saturate)) if pe > 0 else 1.0
+
+
+def tau_m_asymptotes(pe: ArrayLike) -> tuple[Array, Array]:
+    """The two limits of eq. (tau_m_scaling) in diffusive time h^2/D: tau_m ~ 1 (Pe << 1) and
+    tau_m ~ 1/Pe (Pe >> 1).
+
+    The paper gives scalings only, not prefactors: both are returned with unit prefactor, for
+    plotting against measured tau_m (a fitted exponent a must lie in -1 < a < 0).
+    """
+    pe = np.asarray(pe, dtype=float)
+    return np.ones_like(pe), 1.0 / pe

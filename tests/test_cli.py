@@ -1,0 +1,181 @@
+"""The command line and the NetCDF file contract."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from granmix import Parameters, open_dataset, simulate
+from granmix.cli import main
+
+COORDS = ["t", "t_hat", "t_diff", "z", "z_hat"]
+SERIES = ["phi_s", "S", "M", "production", "dissipation"]
+SCALARS = [
+    "Pe",
+    "S_inf",
+    "S_inf_theory",
+    "S_inf_exact",
+    "delta_m",
+    "delta_m_theory",
+    "delta_m_exact",
+    "tau_m",
+    "tau_m_hat",
+    "tau_m_diff",
+]
+
+
+def granmix(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "granmix.cli", *args], capture_output=True, text=True, cwd=cwd
+    )
+
+
+@pytest.fixture(scope="module")
+def run_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    out, plot = d / "sub" / "r.nc", d / "r.png"
+    proc = granmix(
+        "run", "--size-ratio", "2", "--ic", "unstable", "--out", str(out), "--plot", str(plot)
+    )
+    assert proc.returncode == 0, proc.stderr
+    return out, plot, proc.stdout
+
+
+def test_file_contract(run_file):
+    out, plot, stdout = run_file
+    ds = open_dataset(out)
+    for name in COORDS:
+        assert name in ds.coords
+    assert ds["phi_s"].dims == ("t", "z")
+    for name in SERIES[1:]:
+        assert ds[name].dims == ("t",)
+    for name in SCALARS:
+        assert ds[name].dims == ()
+    for name in list(ds.variables):
+        assert "units" in ds[name].attrs and "long_name" in ds[name].attrs, name
+    assert ds["t"].attrs["units"] == "s" and ds["z"].attrs["units"] == "m"
+    assert ds["tau_m"].attrs["units"] == "s"
+    for name in Parameters.field_names():
+        assert name in ds.attrs, name
+    for name in ("ic", "nz", "method", "solver_status", "n_steps", "n_rhs", "granmix_version"):
+        assert name in ds.attrs, name
+    assert ds.attrs["ic"] == "unstable" and ds.attrs["solver_status"] == "steady"
+    assert plot.stat().st_size > 10_000
+    assert "S_inf" in stdout
+
+
+def test_file_agrees_with_api(run_file):
+    ds = open_dataset(run_file[0])
+    run = simulate(Parameters(size_ratio=2.0), ic="unstable")
+    np.testing.assert_allclose(ds["phi_s"].values, run.phi, rtol=0, atol=1e-14)
+    for name in SCALARS:
+        assert float(ds[name]) == pytest.approx(getattr(run, name), rel=1e-12, nan_ok=True)
+    assert float(ds["t_hat"][-1]) == pytest.approx(float(ds["t_diff"][-1]) * float(ds["Pe"]))
+
+
+def test_config_and_param_precedence(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('size_ratio = 3.0\nic = "mixed"\nnz = 200\n[parameters]\np0 = 800.0\n')
+    out = tmp_path / "c.nc"
+    proc = granmix("run", "--config", str(cfg), "--param", "p0=900", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    ds = open_dataset(out)
+    assert ds.attrs["size_ratio"] == 3.0 and ds.attrs["p0"] == 900.0
+    assert ds.attrs["ic"] == "mixed" and ds.attrs["nz"] == 200
+
+
+def test_theory_command():
+    proc = granmix("theory", "--size-ratio", "2")
+    assert proc.returncode == 0
+    rows = {line.split()[0]: float(line.split()[1]) for line in proc.stdout.splitlines()}
+    assert rows["Pe"] == pytest.approx(15.8295, abs=1e-4)
+    assert rows["R_c"] == pytest.approx(1.2664, abs=1e-4)
+    assert rows["R_c_negative"] == pytest.approx(-0.2206, abs=1e-4)
+    assert rows["Pe_c"] == pytest.approx(2.6339, abs=1e-4)
+    for key in ("S_inf_theory", "S_inf_exact", "delta_m_theory", "delta_m_exact"):
+        assert key in rows
+
+
+BAD_CLI = [
+    (["run", "--size-ratio", "0.5"], "size_ratio=0.5 is outside the accepted range [1, inf)"),
+    (["run", "--size-ratio", "nan"], "size_ratio must be finite"),
+    (["run", "--size-ratio", "abc"], "Invalid value for '--size-ratio'"),
+    (["run", "--ic", "sideways"], "Invalid value for '--ic'"),
+    (["run", "--method", "Euler"], "Invalid value for '--method'"),
+    (["run", "--nz", "4"], "nz=4 is outside the accepted range [8, inf)"),
+    (["run", "--nz", "100", "--size-ratio", "5"], "use nz >= 146"),
+    (["run", "--t-end", "-5"], "t_end=-5.0 s is outside"),
+    (["run", "--param", "p0=-1"], "p0=-1 is outside the accepted range (0, inf)"),
+    (["run", "--param", "phi_solid=1.5"], "phi_solid=1.5 is outside the accepted range (0, 1]"),
+    (["run", "--param", "small_fraction=1"], "small_fraction=1 is outside"),
+    (["run", "--param", "mu_w=0.2"], "mu_w=0.2 must exceed mu1=0.342"),
+    (["run", "--param", "E=-1"], "E=-1 is outside the accepted range [0, inf)"),
+    (["run", "--param", "bogus=1"], "unknown parameter 'bogus'"),
+    (["run", "--param", "p0"], "--param expects NAME=VALUE"),
+    (["run", "--param", "A=zero"], "A must be a real number"),
+    (["run", "--param", "closure=magic"], "closure='magic' is not known"),
+    (["run", "--config", "/nonexistent/x.toml"], "does not exist"),
+    (["run", "--bogus-flag"], "No such option"),
+    (["theory", "--size-ratio", "-2"], "size_ratio=-2 is outside"),
+    (["frobnicate"], "No such command"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD_CLI)
+def test_bad_cli_input(args, message, tmp_path, capsys):
+    out = tmp_path / "never.nc"
+    with pytest.raises(SystemExit) as exc:
+        main([*args, "--out", str(out)] if args[0] == "run" else args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert message in lines[0]
+    assert "Traceback" not in err
+    assert not out.exists()
+
+
+BAD_TOML = [
+    ("size_ratio = 0.2\n", "size_ratio=0.2 is outside"),
+    ("size_ratio = \n", "invalid TOML"),
+    ("colour = 'red'\n", "unknown key 'colour'"),
+    ("[parameters]\nsize = 2\n", "unknown key [parameters] 'size'"),
+    ("nz = 'many'\n", "nz must be of type int"),
+    ("p0 = [1, 2]\n", "p0 must be a number"),
+    ("ic = 'sideways'\n", "ic='sideways' is not known"),
+    ("g = true\n", "g must be a number"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD_TOML)
+def test_bad_toml(text, message, tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    out = tmp_path / "never.nc"
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--config", str(cfg), "--out", str(out)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+
+
+def test_solver_failure_is_exit_1_without_file(tmp_path, capsys, monkeypatch):
+    import granmix.solve as solve
+
+    out = tmp_path / "f.nc"
+    # t_end far beyond what max_steps allows is a failure: force it through a tiny step cap
+    orig = solve.Solver.__post_init__
+
+    def tiny(self):
+        object.__setattr__(self, "max_steps", 3)
+        orig(self)
+
+    monkeypatch.setattr(solve.Solver, "__post_init__", tiny)
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--out", str(out)])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "solver failed" in err[0] and "maximum number of steps" in err[0]
+    assert not out.exists()

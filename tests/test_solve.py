@@ -1,0 +1,131 @@
+"""Integrators: conservation, bounds, independence of the start, RK45 vs BDF, honest failures."""
+
+import numpy as np
+import pytest
+
+from granmix import (
+    Grid,
+    ParameterError,
+    Parameters,
+    SegregationModel,
+    Solver,
+    SolverError,
+    initial_profile,
+    integrate,
+    simulate,
+)
+
+MATRIX = [(r, ic) for r in (1.0, 1.1, 2.0, 3.2, 5.0) for ic in ("stable", "unstable", "mixed")]
+
+
+@pytest.mark.parametrize("size_ratio, ic", MATRIX)
+def test_mass_and_bounds_on_every_step(size_ratio, ic):
+    model = SegregationModel(Parameters(size_ratio=size_ratio), Grid(250))
+    phi0 = initial_profile(ic, model.grid, 0.5)
+    tr = integrate(
+        model, phi0, Solver(), None, lambda t, y, d: (y.min(), y.max(), np.mean(y) - 0.5)
+    )
+    assert tr.status == "steady", tr.message
+    lo, hi, drift = tr.observed.T
+    assert lo.min() >= -1e-10 and hi.max() <= 1 + 1e-10
+    assert np.abs(drift).max() <= 1e-12
+
+
+@pytest.mark.parametrize("size_ratio", [1.1, 2.0, 3.2])
+@pytest.mark.parametrize("k", [0.5, 0.3])
+def test_final_state_does_not_depend_on_the_start(size_ratio, k):
+    p = Parameters(size_ratio=size_ratio, small_fraction=k)
+    finals = [simulate(p, ic=ic).phi_final for ic in ("stable", "unstable", "mixed")]
+    for other in finals[1:]:
+        assert np.abs(other - finals[0]).max() < 1e-6
+
+
+def test_rk45_and_bdf_agree_to_their_tolerance():
+    p = Parameters(size_ratio=2.0)
+    t_end = 1.5 * simulate(p, ic="unstable", nz=100).model.seconds_per_t_diff / 15.83  # t_hat ~ 1.5
+    runs = {
+        m: simulate(
+            p, ic="unstable", nz=100, t_end=t_end, solver=Solver(method=m, rtol=1e-7, atol=1e-10)
+        )
+        for m in ("BDF", "RK45", "Radau")
+    }
+    ref = runs["BDF"].phi
+    for m in ("RK45", "Radau"):
+        np.testing.assert_allclose(runs[m].t, runs["BDF"].t, rtol=1e-12)
+        assert np.abs(runs[m].phi - ref).max() < 2e-5, m
+        assert np.abs(runs[m].S - runs["BDF"].S).max() < 1e-5, m
+
+
+def test_samples_are_uniform_and_bounded():
+    r = simulate(Parameters(size_ratio=2.0), ic="unstable")
+    dt = np.diff(r.trajectory.t[:-1])
+    assert np.allclose(dt, dt[0], rtol=1e-9)
+    assert 201 <= r.t.size <= 2 * 201 + 2
+    assert r.t[0] == 0.0
+
+
+def test_t_end_gives_exact_output_grid():
+    p = Parameters()
+    r0 = simulate(p, ic="stable")
+    t_end = r0.t[-1] / 10
+    r = simulate(p, ic="stable", t_end=t_end)
+    assert r.status == "t_end" and r.t.size == 201
+    assert r.t[-1] == pytest.approx(t_end, rel=1e-12)
+    assert np.isnan(r.S_inf) and np.isnan(r.delta_m)  # not steady: no steady-state values
+
+
+def test_max_steps_is_a_failure_not_a_result():
+    with pytest.raises(SolverError, match="maximum number of steps"):
+        simulate(Parameters(), solver=Solver(max_steps=5))
+    run = simulate(Parameters(), solver=Solver(max_steps=5), throw=False)
+    assert run.status == "failed" and not run.success
+
+
+def test_no_steady_state_by_t_max_is_a_failure():
+    with pytest.raises(SolverError, match="no steady state by"):
+        simulate(Parameters(), solver=Solver(t_max_diff=1e-3))
+
+
+def test_nonfinite_state_is_reported():
+    class Broken(SegregationModel):
+        def rhs(self, phi):
+            out = super().rhs(phi)
+            # breaks down once the bottom cell has lost 1e-3 of its small grains
+            return out * np.nan if phi[0] < 1 - 1e-3 else out
+
+    model = Broken(Parameters(), Grid(50))
+    with np.errstate(all="ignore"):
+        tr = integrate(model, initial_profile("stable", model.grid), Solver(method="RK45"))
+    assert tr.status == "failed"
+    assert "non-finite" in tr.message or "failed" in tr.message
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"method": "Euler"}, "method='Euler' is not known"),
+        ({"rtol": 0}, "rtol=0 is outside"),
+        ({"atol": -1}, "atol=-1 is outside"),
+        ({"steady_tol": float("nan")}, "steady_tol=nan is outside"),
+        ({"max_steps": 0}, "max_steps=0 is outside"),
+        ({"n_out": 2}, "n_out=2 is outside"),
+    ],
+)
+def test_bad_solver_settings(kwargs, message):
+    with pytest.raises(ParameterError, match=message):
+        Solver(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"ic": "upside-down"}, "ic='upside-down' is not known"),
+        ({"nz": 4}, r"nz=4 is outside the accepted range \[8, inf\)"),
+        ({"nz": 100.5}, "nz must be an integer"),
+        ({"t_end": -1.0}, r"t_end=-1.0 s is outside"),
+        ({"t_end": float("nan")}, "t_end=nan s is outside"),
+    ],
+)
+def test_bad_run_settings(kwargs, message):
+    with pytest.raises(ParameterError, match=message):
+        simulate(Parameters(), **kwargs)

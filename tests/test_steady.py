@@ -1,0 +1,99 @@
+"""Exact steady states of the phi-dependent closure, checked without and with time stepping."""
+
+import numpy as np
+import pytest
+from scipy.integrate import quad, solve_ivp
+from scipy.special import expit
+
+from granmix import Parameters, exact_steady_state, make_closure, simulate, theory
+from granmix.diagnostics import mixing_layer
+
+
+def cell_averages(exact, grid):
+    return -np.diff(exact._H(exact.logit(grid.faces))) / grid.dz
+
+
+@pytest.mark.parametrize("size_ratio", [1.1, 2.0, 3.2, 5.0])
+@pytest.mark.parametrize("k", [0.5, 0.25])
+def test_exact_state_solves_the_ode_and_conserves_mass(size_ratio, k):
+    p = Parameters(size_ratio=size_ratio, small_fraction=k)
+    closure = make_closure(p)
+    ex = exact_steady_state(closure)
+    # the profile solves d phi/dz = -Pe(phi) phi (1 - phi), i.e. du/dz = -Pe(phi) for the logit
+    # u = ln(phi/(1-phi)) (precise where phi is within 1e-30 of 1): integrate it independently
+    sol = solve_ivp(
+        lambda z, u: -closure.peclet(expit(u), z),
+        (0, 1),
+        [float(ex.logit(0.0))],
+        rtol=1e-12,
+        atol=1e-12,
+        dense_output=True,
+    )
+    z = np.linspace(0, 1, 41)
+    np.testing.assert_allclose(ex.logit(z), sol.sol(z)[0], rtol=1e-9, atol=1e-9)
+    mass, _ = quad(lambda x: float(ex.profile(x)), 0, 1, epsabs=1e-13, limit=200)
+    assert mass == pytest.approx(k, abs=1e-11)
+    var, _ = quad(lambda x: float(ex.profile(x)) ** 2, 0, 1, epsabs=1e-13, limit=200)
+    assert ex.S_inf == pytest.approx((var - k**2) / (k * (1 - k)), abs=1e-10)
+
+
+def test_no_feedback_gives_the_logistic():
+    p = Parameters(size_ratio=2.0, E=0.0)
+    ex = exact_steady_state(make_closure(p))
+    pe = make_closure(p).Pe
+    z = np.linspace(0, 1, 11)
+    np.testing.assert_allclose(ex.profile(z), theory.logistic_profile(z, pe), atol=1e-13)
+    assert ex.S_inf == pytest.approx(float(theory.segregation_steady(pe)), abs=1e-13)
+    z1, z2, d = ex.mixing_layer()
+    assert d == pytest.approx(theory.PE_CRITICAL / pe, rel=1e-10)
+    assert (z1 + z2) / 2 == pytest.approx(0.5, abs=1e-12)
+
+
+def test_exact_mixing_layer_against_curvature_of_fine_sample():
+    ex = exact_steady_state(make_closure(Parameters(size_ratio=2.0)))
+    z1, z2, d = ex.mixing_layer()
+    n = 20000
+    zc = (np.arange(n) + 0.5) / n
+    assert mixing_layer(ex.profile(zc)) == pytest.approx((z1, z2, d), abs=2e-6)
+
+
+def test_wide_layer_spans_the_domain_below_rc():
+    rc, _ = theory.critical_size_ratio(Parameters())
+    ex = exact_steady_state(make_closure(Parameters(size_ratio=1.1)))
+    assert ex.mixing_layer() == (0.0, 1.0, 1.0)
+    ex = exact_steady_state(make_closure(Parameters(size_ratio=rc + 0.2)))
+    assert ex.mixing_layer()[2] < 1.0
+
+
+def test_extreme_peclet_is_finite():
+    # Pe(phi = 0) ~ 1600: phi at the walls is within 1e-300 of 0 and 1
+    ex = exact_steady_state(make_closure(Parameters(size_ratio=10.0)))
+    z = np.linspace(0, 1, 101)
+    phi = ex.profile(z)
+    assert np.all(np.isfinite(phi)) and np.all(np.diff(phi) <= 0)
+    assert 0.99 < ex.S_inf < 1.0
+
+
+@pytest.mark.parametrize("ic", ["stable", "unstable"])
+def test_time_stepped_steady_state_matches_exact_at_nz250(ic):
+    r = simulate(Parameters(size_ratio=2.0), ic=ic, nz=250)
+    exact = cell_averages(r.exact, r.grid)
+    err = np.abs(r.phi_final - exact).max()
+    # central scheme: error ~ C dz^2 with C ~ 4 here (measured 6.7e-5 at nz = 250)
+    assert err < 1e-4
+    assert abs(r.S_inf - r.S_inf_exact) < 1e-4
+    assert abs(r.delta_m - r.delta_m_exact) < 5e-4
+
+
+@pytest.mark.parametrize("size_ratio", [2.0, 3.2])
+def test_spatial_order_of_steady_state(size_ratio):
+    errors, s_err = [], []
+    nzs = [125, 250, 500, 1000, 2000]
+    for nz in nzs:
+        r = simulate(Parameters(size_ratio=size_ratio), ic="stable", nz=nz)
+        errors.append(np.abs(r.phi_final - cell_averages(r.exact, r.grid)).max())
+        s_err.append(abs(r.S_inf - r.S_inf_exact))
+    order = np.polyfit(np.log(nzs), -np.log(errors), 1)[0]
+    order_s = np.polyfit(np.log(nzs), -np.log(s_err), 1)[0]
+    assert order >= 1.9, errors
+    assert order_s >= 1.9, s_err

@@ -66,6 +66,17 @@ class Closure(ABC):
     def diffusivity(self, phi: ArrayLike, z_hat: ArrayLike) -> tuple[Array, Array]:
         """Diffusivity D_sl [m2 s-1] and d D_sl / d phi."""
 
+    def coefficients(
+        self, phi: ArrayLike, z_hat: ArrayLike, derivatives: bool = True
+    ) -> tuple[Array, Array | None, Array, Array | None]:
+        """(f_sl, d f_sl/d phi, D_sl, d D_sl/d phi); the derivatives are None if not asked for.
+
+        The model calls this once per right-hand side; closures may fuse the two evaluations.
+        """
+        f, df = self.velocity(phi, z_hat)
+        d, dd = self.diffusivity(phi, z_hat)
+        return (f, df, d, dd) if derivatives else (f, None, d, None)
+
     # ------------------------------------------------------------------ derived
     def peclet(self, phi: ArrayLike, z_hat: ArrayLike = 0.5) -> Array:
         """Local Peclet number Pe = h f_sl / D_sl, eq. (Peclet)."""
@@ -139,6 +150,22 @@ class Trewhela2021(Closure):
         dbar, ddbar = self._dbar(phi)
         gd = p.A * self.shear_rate(z_hat)
         return gd * dbar**2, 2.0 * gd * dbar * ddbar
+
+    def coefficients(
+        self, phi: ArrayLike, z_hat: ArrayLike, derivatives: bool = True
+    ) -> tuple[Array, Array | None, Array, Array | None]:
+        # fused: one dbar^2 and one evaluation of the profiles (the rhs hot path)
+        if derivatives or type(self) is not Trewhela2021:
+            return super().coefficients(phi, z_hat, derivatives)
+        p = self.params
+        phi = np.asarray(phi, dtype=float)
+        r1 = p.size_ratio - 1.0
+        gdot = self.shear_rate(z_hat)
+        dbar2 = ((1.0 - p.chi_d * phi) * p.d_large) ** 2
+        d = (p.A * gdot) * dbar2
+        f = (p.B * p.rho_grain * p.g * gdot / self.pressure(z_hat)) * dbar2
+        f *= r1 + (p.E * r1**2) * (1.0 - phi)
+        return f, None, d, None
 
 
 class ConstantClosure(Trewhela2021):

@@ -90,6 +90,13 @@ def run_to_dataset(run: Run) -> xr.Dataset:
         "tau_m_diff": _var((), run.tau_m_diff, "1", "time to maximum mixing in t_D units"),
     }
     tr = run.trajectory
+    sec = run.model.seconds_per_t_diff
+    data["t_step"] = _var("step", tr.t_steps * sec, "s", "time at the end of each solver step")
+    data["S_step"] = _var("step", tr.observed[:, 0], "1", "S at the end of each solver step")
+    data["dS_dt_step"] = _var(
+        "step", tr.observed[:, 1] / sec, "s-1",
+        "exact dS/dt at the end of each solver step (with S_step: a cubic Hermite dense output)",
+    )
     attrs = {
         "title": "granmix run",
         "granmix_version": __version__,
@@ -130,7 +137,12 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4")
+        encoding = {
+            name: {"zlib": True, "complevel": 4}
+            for name, var in ds.data_vars.items()
+            if var.ndim >= 1 and var.dtype.kind == "f"
+        }
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -71,17 +71,21 @@ class SegregationModel:
             )
 
     # ------------------------------------------------------------------ coefficients on faces
-    def _face_coefficients(self, phi_f: Array) -> tuple[Array, Array, Array, Array]:
-        """s, ds/dphi, d, dd/dphi at the interior faces (last axis)."""
-        f, df = self.closure.velocity(phi_f, self._zf)
-        dd, ddd = self.closure.diffusivity(phi_f, self._zf)
-        return self._s_scale * f, self._s_scale * df, dd / self.D_ref, ddd / self.D_ref
+    def _face_coefficients(
+        self, phi_f: Array, derivatives: bool = True
+    ) -> tuple[Array, Array | None, Array, Array | None]:
+        """s, ds/dphi, d, dd/dphi at the interior faces (last axis); derivatives on request."""
+        f, df, dd, ddd = self.closure.coefficients(phi_f, self._zf, derivatives)
+        s, d = self._s_scale * f, dd / self.D_ref
+        if not derivatives:
+            return s, None, d, None
+        return s, self._s_scale * df, d, ddd / self.D_ref
 
     def face_terms(self, phi: Array) -> tuple[Array, Array, Array]:
         """Segregation flux s phi_f (1 - phi_f), diffusivity d and gradient on interior faces."""
         phi_f = 0.5 * (phi[..., 1:] + phi[..., :-1])
         grad = np.diff(phi, axis=-1) / self.grid.dz
-        s, _, d, _ = self._face_coefficients(phi_f)
+        s, _, d, _ = self._face_coefficients(phi_f, derivatives=False)
         return s * phi_f * (1.0 - phi_f), d, grad
 
     def flux(self, phi: Array) -> Array:

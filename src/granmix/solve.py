@@ -4,8 +4,10 @@ A :class:`Solver` is a small immutable description of *how* to integrate (method
 stopping rule); :func:`integrate` runs it on a :class:`~granmix.model.SegregationModel`. The loop
 steps one of scipy's adaptive integrators itself, so that it can
 
-- stop when the state is steady, i.e. when ``max |d phi / d t_fast| < steady_tol`` (measured as the
-  secant rate max |phi_{n+1} - phi_n| / (t_{n+1} - t_n) over the last accepted step) where t_fast is
+- stop when the state is steady, i.e. when ``max |d phi / d t_fast| < steady_tol``, measured as the
+  secant rate max |phi(t) - phi(t')| / (t - t') over the last step (implicit methods) or over at
+  least the last tenth of the elapsed time (explicit methods, whose stiff modes are noisy), where
+  t_fast is
   the faster of the two transport time scales, h/f_ref (segregation, the t_hat unit) and h^2/D_ref
   (diffusion, the t_D unit). For Pe >= 1 this is the rate per unit t_hat, for Pe < 1 (and for
   R_d = 1, where nothing segregates) the rate per unit t_D;
@@ -39,6 +41,7 @@ Array = NDArray[np.float64]
 #: Implicit methods use the model's analytic tridiagonal Jacobian. RK45 is the paper's method.
 METHODS = {"BDF": si.BDF, "Radau": si.Radau, "RK45": si.RK45}
 _IMPLICIT = {"BDF", "Radau"}
+_FSAL = {"RK45"}
 
 Observer = Callable[[float, Array, Array], tuple[float, ...]]
 
@@ -128,6 +131,9 @@ class _Sampler:
         self.y: list[Array] = []
         self.k_next = 0
 
+    def wants(self, t_new: float) -> bool:
+        return self.k_next * self.dt <= t_new * (1 + 1e-14)
+
     def add_step(self, t_new: float, dense: Callable[[Array], Array]) -> None:
         while self.k_next * self.dt <= t_new * (1 + 1e-14):
             self.t.append(self.k_next * self.dt)
@@ -196,7 +202,7 @@ def integrate(
     obs = [observer(0.0, phi0, dydt0)] if observer else []
     status, message, n_extra = "failed", "", 1
     n_steps = 0
-    y_prev = phi0.copy()
+    y_check, t_check, rate = phi0.copy(), 0.0, np.inf
     while True:
         try:
             err = ode.step()
@@ -211,14 +217,21 @@ def integrate(
         if not np.all(np.isfinite(y)):
             message = f"non-finite phi_s at t_D={ode.t:.6g} after {n_steps} steps"
             break
-        sampler.add_step(ode.t, ode.dense_output())
-        dydt = model.rhs(y)
-        n_extra += 1
-        # The steady test uses the secant rate over the step just taken, not rhs(y): an implicit
-        # method's Newton iterate carries a noise of ~ rtol * atol that the stiff Jacobian
-        # (||J|| ~ 4 nz^2) amplifies into a floor of rhs(y) near 1e-8; the secant is smooth.
-        rate = np.max(np.abs(y - y_prev)) / (ode.t - t_steps[-1]) * rate_scale
-        y_prev = y.copy()
+        if sampler.wants(ode.t):
+            sampler.add_step(ode.t, ode.dense_output())
+        # explicit Runge-Kutta methods keep f(t, y) of the step end (FSAL); BDF does not
+        dydt = getattr(ode, "f", None) if solver.method in _FSAL else None
+        if dydt is None:
+            dydt = model.rhs(y)
+            n_extra += 1
+        # The steady test uses a secant rate, not rhs(y): the Newton iterates of an implicit
+        # method, and an explicit method running at its stability limit, leave a noise of a few
+        # 1e-9 in the stiff modes that the Jacobian (||J|| ~ 4 nz^2) amplifies into a floor of
+        # |rhs(y)| far above steady_tol. The secant over at least a tenth of the elapsed time
+        # (one step for an implicit method near steady state) averages that noise away.
+        if ode.t - t_check >= max(0.1 * ode.t, 0.0) or solver.method in _IMPLICIT:
+            rate = np.max(np.abs(y - y_check)) / (ode.t - t_check) * rate_scale
+            y_check, t_check = y.copy(), ode.t
         t_steps.append(ode.t)
         if observer:
             obs.append(observer(ode.t, y, dydt))

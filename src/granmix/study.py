@@ -1,0 +1,272 @@
+"""Sweeps: lists or grids of cases, stable case ids, executors (local pool or Dask), resume.
+
+A :class:`Case` is one fully resolved run (parameters, start, grid, method, end time, solver
+tolerances). Its id is a hash of its canonical JSON, so the same case is never run twice. A
+:func:`run_sweep` writes each finished case as ``OUT/runs/<id>.nc``, atomically (temporary file in
+the same folder, then ``os.replace``), from the *client* process: a killed sweep leaves only
+complete files, and rerunning the same command computes only the cases without one. A failed case
+is recorded as ``OUT/runs/<id>.failed.json`` with its message (and retried on the next run); it does
+not stop the others.
+
+Executors: ``workers=1`` runs in this process; otherwise a local process pool with a progress bar;
+``scheduler="tcp://HOST:PORT"`` submits to an existing ``dask.distributed`` cluster and
+``scheduler="local"`` starts a ``LocalCluster``. The numerics are the same code whichever ran
+them, so results are identical.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import itertools
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import xarray as xr
+
+from .initial import INITIAL_CONDITIONS
+from .io import open_dataset, run_to_dataset, write_netcdf
+from .params import ParameterError, Parameters
+from .solve import Solver
+
+__all__ = ["Case", "CaseOutcome", "SweepResult", "grid_cases", "run_case", "run_sweep"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One fully resolved run."""
+
+    params: Parameters = field(default_factory=Parameters)
+    ic: str = "stable"
+    nz: int = 250
+    solver: Solver = field(default_factory=Solver)
+    t_end: float | None = None  #: seconds; None = to steady state
+
+    def __post_init__(self) -> None:
+        if self.ic not in INITIAL_CONDITIONS:
+            raise ParameterError(
+                f"ic={self.ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
+            )
+
+    def canonical(self) -> dict[str, Any]:
+        """Everything that determines the result, as plain JSON types."""
+        s = self.solver
+        return {
+            "params": self.params.to_dict(),
+            "ic": self.ic,
+            "nz": int(self.nz),
+            "t_end": self.t_end,
+            "solver": {
+                "method": s.method,
+                "rtol": s.rtol,
+                "atol": s.atol,
+                "steady_tol": s.steady_tol,
+                "max_steps": int(s.max_steps),
+                "t_max_diff": s.t_max_diff,
+                "n_out": int(s.n_out),
+            },
+        }
+
+    @property
+    def id(self) -> str:
+        """First 16 hex digits of the SHA-256 of the canonical JSON."""
+        text = json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def label(self) -> str:
+        return f"R_d={self.params.size_ratio:g} {self.ic} nz={self.nz} {self.solver.method}"
+
+
+def grid_cases(
+    base: Parameters | None = None,
+    grid: Mapping[str, Sequence[Any]] | None = None,
+    ics: Iterable[str] = ("stable",),
+    nz: Iterable[int] = (250,),
+    methods: Iterable[str] = ("BDF",),
+    solver: Solver | None = None,
+    t_end: float | None = None,
+) -> list[Case]:
+    """The Cartesian product of parameter values x starts x grids x methods, duplicates removed."""
+    base = base or Parameters()
+    solver = solver or Solver()
+    grid = dict(grid or {})
+    names = list(grid)
+    out: dict[str, Case] = {}
+    for values in itertools.product(*(grid[n] for n in names)):
+        params = Parameters.from_mapping(dict(zip(names, values, strict=True)), base=base)
+        for ic, n, m in itertools.product(ics, nz, methods):
+            s = Solver(**{**solver.__dict__, "method": m})
+            case = Case(params, ic, int(n), s, t_end)
+            out.setdefault(case.id, case)
+    return list(out.values())
+
+
+def run_case(case: Case) -> xr.Dataset:
+    """Simulate one case and return its dataset (raises on failure). Runs in worker processes."""
+    from .simulation import simulate
+
+    run = simulate(case.params, ic=case.ic, nz=case.nz, solver=case.solver, t_end=case.t_end)
+    ds = run_to_dataset(run)
+    ds.attrs["case_id"] = case.id
+    return ds
+
+
+def _run_case_safely(case: Case) -> tuple[str, xr.Dataset | None, str]:
+    try:
+        return "done", run_case(case), ""
+    except Exception as exc:  # a failed case must not stop the sweep
+        return "failed", None, f"{type(exc).__name__}: {exc}"
+
+
+@dataclass
+class CaseOutcome:
+    case: Case
+    status: str  #: "done" (this sweep), "cached" (a finished file existed), "failed"
+    path: Path | None
+    message: str = ""
+
+
+@dataclass
+class SweepResult:
+    outcomes: list[CaseOutcome]
+
+    @property
+    def failed(self) -> list[CaseOutcome]:
+        return [o for o in self.outcomes if o.status == "failed"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+    def summary(self) -> str:
+        n = {s: sum(o.status == s for o in self.outcomes) for s in ("done", "cached", "failed")}
+        text = f"{len(self.outcomes)} cases: {n['done']} run, {n['cached']} already finished, "
+        text += f"{n['failed']} failed"
+        for o in self.failed:
+            text += f"\n  FAILED {o.case.label()} [{o.case.id}]: {o.message}"
+        return text
+
+    def datasets(self) -> list[xr.Dataset]:
+        """The finished cases' datasets, in case order (failed cases skipped)."""
+        return [open_dataset(o.path) for o in self.outcomes if o.path is not None]
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w") as fh:
+        json.dump(data, fh, indent=1)
+    os.replace(tmp, path)
+
+
+def _executor(workers: int, scheduler: str | None):
+    """(submit(case) -> future, as_completed(futures), close()) for the chosen executor."""
+    if scheduler is None:
+        pool = cf.ProcessPoolExecutor(max_workers=workers)
+        def close() -> None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+        return (lambda c: pool.submit(_run_case_safely, c)), cf.as_completed, close
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:  # pragma: no cover
+        raise ParameterError("--scheduler needs dask.distributed: pip install distributed") from None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        cluster = None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except OSError as exc:
+            raise ParameterError(f"cannot reach the scheduler {scheduler!r}: {exc}") from None
+
+    def close() -> None:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+    return (lambda c: client.submit(_run_case_safely, c, pure=False)), as_completed, close
+
+
+def run_sweep(
+    cases: Sequence[Case],
+    out: str | os.PathLike,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+) -> SweepResult:
+    """Run every case without a finished file under ``out/runs``; return all outcomes in order.
+
+    Parameters
+    ----------
+    cases
+        The cases (duplicates by id are run once).
+    out
+        Output folder; finished runs go to ``out/runs/<id>.nc``.
+    workers
+        Processes (default: all cores). ``1`` runs in this process (no scheduler).
+    scheduler
+        ``None`` (local process pool), ``"local"`` (a dask LocalCluster) or a
+        ``"tcp://HOST:PORT"`` dask scheduler address.
+    progress
+        Show a progress bar (cases done, rate, ETA) on stderr.
+    """
+    from tqdm import tqdm
+
+    runs = Path(out) / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise ParameterError(f"workers={workers} is outside the accepted range [1, inf)")
+    unique: dict[str, Case] = {}
+    for c in cases:
+        unique.setdefault(c.id, c)
+    outcomes: dict[str, CaseOutcome] = {}
+    todo = []
+    for cid, c in unique.items():
+        path = runs / f"{cid}.nc"
+        if path.exists():
+            outcomes[cid] = CaseOutcome(c, "cached", path)
+        else:
+            todo.append(c)
+
+    def record(case: Case, status: str, ds: xr.Dataset | None, message: str) -> None:
+        failed = runs / f"{case.id}.failed.json"
+        if status == "done":
+            path = write_netcdf(ds, runs / f"{case.id}.nc")
+            if failed.exists():
+                failed.unlink()
+            outcomes[case.id] = CaseOutcome(case, "done", path)
+        else:
+            _write_json_atomic(failed, {"case": case.canonical(), "message": message})
+            outcomes[case.id] = CaseOutcome(case, "failed", None, message)
+
+    bar = tqdm(total=len(todo), desc="cases", unit="case", disable=not progress or not todo)
+    try:
+        if todo and workers == 1 and scheduler is None:
+            for c in todo:
+                record(c, *_run_case_safely(c))
+                bar.update()
+        elif todo:
+            submit, as_completed, close = _executor(workers, scheduler)
+            try:
+                futures = {submit(c): c for c in todo}
+                for fut in as_completed(list(futures)):
+                    case = futures[fut]
+                    try:
+                        status, ds, message = fut.result()
+                    except Exception as exc:  # a dead worker, a lost connection
+                        status, ds, message = "failed", None, f"{type(exc).__name__}: {exc}"
+                    record(case, status, ds, message)
+                    bar.update()
+            finally:
+                close()
+    finally:
+        bar.close()
+    return SweepResult([outcomes[c.id] for c in unique.values() if c.id in outcomes])

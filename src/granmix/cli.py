@@ -195,6 +195,94 @@ def theory_cmd(size_ratio, params, config) -> None:
         click.echo(f"{name:29s} {value:12.6g}   {note}")
 
 
+def _positive_workers(workers: int | None) -> int | None:
+    if workers is not None and workers < 1:
+        raise ParameterError(f"--workers={workers} is outside the accepted range [1, inf)")
+    return workers
+
+
+def _report_job(job, what: str) -> None:
+    click.echo(f"{what}: {job.sweep.summary()}")
+    for path in job.files:
+        click.echo(f"wrote {path}")
+    click.echo(f"elapsed {job.elapsed:.1f} s")
+    if not job.ok:
+        click.echo(
+            f"granmix: {len(job.sweep.failed)} case(s) failed; see {job.out}/runs/"
+            "*.failed.json; rerun the same command to retry them",
+            err=True,
+        )
+        sys.exit(1)
+
+
+_SCHEDULER_HELP = (
+    "Run on dask.distributed: 'local' starts a LocalCluster with --workers "
+    "processes, tcp://HOST:PORT uses an existing scheduler. Default: a local "
+    "process pool."
+)
+
+
+@cli.command()
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("results"),
+    show_default=True,
+    help="Output folder (runs/, study.nc, summary.csv, figures, report.md).",
+)
+@click.option("--nz", type=int, default=250, show_default=True, help="Cells (the paper: 250).")
+@click.option("--workers", type=int, default=None, help="Worker processes (default: all cores).")
+@click.option("--scheduler", default=None, metavar="local|tcp://HOST:PORT", help=_SCHEDULER_HELP)
+@click.option("--no-figures", is_flag=True, help="Skip the figures.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def reproduce(out, nz, workers, scheduler, no_figures, quiet) -> None:
+    """The paper's 62-run study: dataset, figures 2-5, and the claims report.
+
+    Rerunning the same command after an interruption computes only the missing runs.
+    """
+    from .grid import Grid
+    from .workflows import reproduce as run_reproduce
+
+    Grid(nz)  # validate before any work
+    job = run_reproduce(
+        out,
+        nz=nz,
+        workers=_positive_workers(workers),
+        scheduler=scheduler,
+        figures=not no_figures,
+        progress=not quiet,
+    )
+    _report_job(job, "reproduce")
+
+
+@cli.command()
+@click.option(
+    "--config",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    required=True,
+    help="Sweep TOML: [parameters], [sweep] with [sweep.grid], [[cases]] (see README).",
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Output folder (runs/, sweep.nc, summary.csv).",
+)
+@click.option("--workers", type=int, default=None, help="Worker processes (default: all cores).")
+@click.option("--scheduler", default=None, metavar="local|tcp://HOST:PORT", help=_SCHEDULER_HELP)
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def sweep(config, out, workers, scheduler, quiet) -> None:
+    """A user's sweep: grids over any canonical parameters and starts, resumable."""
+    from .workflows import load_sweep_config
+    from .workflows import sweep as run_sweep_job
+
+    load_sweep_config(config)  # validate the whole file before any work
+    job = run_sweep_job(
+        config, out, workers=_positive_workers(workers), scheduler=scheduler, progress=not quiet
+    )
+    _report_job(job, "sweep")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: run the CLI with one-line errors and no tracebacks for bad input."""
     np.seterr(all="ignore")

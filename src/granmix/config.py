@@ -24,10 +24,21 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["RUN_KEYS", "load_config"]
+__all__ = ["RUN_KEYS", "load_config", "read_toml"]
 
 #: Run settings a config file may hold, with their types.
 RUN_KEYS: dict[str, type] = {"ic": str, "nz": int, "method": str, "t_end": float}
+
+
+def read_toml(path: str | os.PathLike) -> dict[str, Any]:
+    """Parse a TOML file; unreadable or invalid files raise a one-line ParameterError."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise ParameterError(f"config {os.fspath(path)!r}: cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"config {os.fspath(path)!r}: invalid TOML ({exc})") from None
 
 
 def load_config(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -36,13 +47,7 @@ def load_config(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]
     Raises :class:`~granmix.params.ParameterError` with the file name for unreadable TOML, an
     unknown key or a value of the wrong type.
     """
-    try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
-    except OSError as exc:
-        raise ParameterError(f"config {os.fspath(path)!r}: cannot read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"config {os.fspath(path)!r}: invalid TOML ({exc})") from None
+    raw = read_toml(path)
     params: dict[str, Any] = {}
     run: dict[str, Any] = {}
     names = set(Parameters.field_names())

@@ -21,6 +21,7 @@ __all__ = [
     "mixing_layer",
     "tau_max_mixing",
     "hermite",
+    "hermite_eval",
 ]
 
 Array = NDArray[np.float64]
@@ -125,17 +126,27 @@ def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, 
 
 def hermite(t0: float, t1: float, y0: float, y1: float, d0: float, d1: float):
     """Cubic Hermite interpolant on [t0, t1] from values and slopes; returns a callable."""
-    h = t1 - t0
+    return lambda t: hermite_eval([t0, t1], [y0, y1], [d0, d1], t)
 
-    def f(t: float | Array) -> float | Array:
-        s = (np.asarray(t) - t0) / h
-        h00 = (1 + 2 * s) * (1 - s) ** 2
-        h10 = s * (1 - s) ** 2
-        h01 = s**2 * (3 - 2 * s)
-        h11 = s**2 * (s - 1)
-        return h00 * y0 + h10 * h * d0 + h01 * y1 + h11 * h * d1
 
-    return f
+def hermite_eval(t_nodes: ArrayLike, y: ArrayLike, dy: ArrayLike, t: ArrayLike) -> Array:
+    """Piecewise cubic Hermite interpolant through (t_nodes, y, dy), evaluated at ``t``.
+
+    Beyond the last node the value is held at the last y (used for records that end at steady
+    state); before the first node, the first y.
+    """
+    tn, y, dy = (np.asarray(a, dtype=float) for a in (t_nodes, y, dy))
+    t = np.asarray(t, dtype=float)
+    k = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, tn.size - 2)
+    h = tn[k + 1] - tn[k]
+    s = np.clip((t - tn[k]) / h, 0.0, 1.0)
+    h00 = (1 + 2 * s) * (1 - s) ** 2
+    h10 = s * (1 - s) ** 2
+    h01 = s**2 * (3 - 2 * s)
+    h11 = s**2 * (s - 1)
+    out = h00 * y[k] + h10 * h * dy[k] + h01 * y[k + 1] + h11 * h * dy[k + 1]
+    out = np.where(t >= tn[-1], y[-1], out)
+    return np.where(t <= tn[0], y[0], out)
 
 
 def _cubic_min(t0: float, t1: float, y0: float, y1: float, d0: float, d1: float):

@@ -94,7 +94,9 @@ def run_to_dataset(run: Run) -> xr.Dataset:
     data["t_step"] = _var("step", tr.t_steps * sec, "s", "time at the end of each solver step")
     data["S_step"] = _var("step", tr.observed[:, 0], "1", "S at the end of each solver step")
     data["dS_dt_step"] = _var(
-        "step", tr.observed[:, 1] / sec, "s-1",
+        "step",
+        tr.observed[:, 1] / sec,
+        "s-1",
         "exact dS/dt at the end of each solver step (with S_step: a cubic Hermite dense output)",
     )
     attrs = {
@@ -117,6 +119,8 @@ def run_to_dataset(run: Run) -> xr.Dataset:
         "shear_rate_per_s": run.params.shear_rate,
         "d_small_m": run.params.d_small,
         "mass_drift": run.mass_drift,
+        "t_hat_per_s": run.model.t_hat_per_t_diff / run.model.seconds_per_t_diff,
+        "t_diff_per_s": 1.0 / run.model.seconds_per_t_diff,
         "time_units_note": (
             "t_hat = t f_sl(phi=K)/h (paper Figs 2-3); t_diff = t D_sl(phi=K)/h^2 = t_hat/Pe "
             "(paper Section 5)"

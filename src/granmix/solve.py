@@ -94,6 +94,11 @@ class Solver:
             )
         if int(self.n_out) < 3:
             raise ParameterError(f"n_out={self.n_out} is outside the accepted range [3, inf)")
+        # canonical types, so equal settings spelled 10 or 10.0 give equal case ids
+        for name in ("rtol", "atol", "steady_tol", "t_max_diff"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        for name in ("max_steps", "n_out"):
+            object.__setattr__(self, name, int(getattr(self, name)))
 
 
 @dataclass

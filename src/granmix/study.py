@@ -6,7 +6,8 @@ tolerances). Its id is a hash of its canonical JSON, so the same case is never r
 the same folder, then ``os.replace``), from the *client* process: a killed sweep leaves only
 complete files, and rerunning the same command computes only the cases without one. A failed case
 is recorded as ``OUT/runs/<id>.failed.json`` with its message (and retried on the next run); it does
-not stop the others.
+not stop the others. One sweep may write to a folder at a time: a new sweep removes the temporary
+files an interrupted one left behind.
 
 Executors: ``workers=1`` runs in this process; otherwise a local process pool with a progress bar;
 ``scheduler="tcp://HOST:PORT"`` submits to an existing ``dask.distributed`` cluster and
@@ -48,6 +49,9 @@ class Case:
     t_end: float | None = None  #: seconds; None = to steady state
 
     def __post_init__(self) -> None:
+        if self.t_end is not None:
+            object.__setattr__(self, "t_end", float(self.t_end))
+        object.__setattr__(self, "nz", int(self.nz))
         if self.ic not in INITIAL_CONDITIONS:
             raise ParameterError(
                 f"ic={self.ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
@@ -167,6 +171,7 @@ def _executor(workers: int, scheduler: str | None):
     """(submit(case) -> future, as_completed(futures), close()) for the chosen executor."""
     if scheduler is None:
         pool = cf.ProcessPoolExecutor(max_workers=workers)
+
         def close() -> None:
             pool.shutdown(wait=True, cancel_futures=True)
 
@@ -174,10 +179,13 @@ def _executor(workers: int, scheduler: str | None):
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover
-        raise ParameterError("--scheduler needs dask.distributed: pip install distributed") from None
+        raise ParameterError(
+            "--scheduler needs dask.distributed: pip install distributed"
+        ) from None
     if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
     else:
         cluster = None
@@ -219,11 +227,15 @@ def run_sweep(
     """
     from tqdm import tqdm
 
-    runs = Path(out) / "runs"
-    runs.mkdir(parents=True, exist_ok=True)
-    workers = workers or os.cpu_count() or 1
+    if workers is None:
+        workers = os.cpu_count() or 1
     if workers < 1:
         raise ParameterError(f"workers={workers} is outside the accepted range [1, inf)")
+    runs = Path(out) / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    # temporary files of an interrupted sweep (one sweep per folder at a time)
+    for stale in runs.glob(".*.tmp"):
+        stale.unlink(missing_ok=True)
     unique: dict[str, Case] = {}
     for c in cases:
         unique.setdefault(c.id, c)
@@ -247,6 +259,9 @@ def run_sweep(
             _write_json_atomic(failed, {"case": case.canonical(), "message": message})
             outcomes[case.id] = CaseOutcome(case, "failed", None, message)
 
+    # longest first (finer grids, larger R_d, unstable starts), so the pool's tail stays short
+    todo.sort(key=lambda c: (c.nz, c.params.size_ratio * (1.5 if c.ic == "unstable" else 1.0)),
+              reverse=True)
     bar = tqdm(total=len(todo), desc="cases", unit="case", disable=not progress or not todo)
     try:
         if todo and workers == 1 and scheduler is None:

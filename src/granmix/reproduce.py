@@ -1,0 +1,228 @@
+"""The paper's study: its 62 runs as a sweep, assembled into one labelled dataset.
+
+The paper runs Table 1 with nz = 250 from a stable start for R_d = 1.1, 1.2, ..., 5.0 (40 runs) and
+from an unstable start for R_d = 1.1, ..., 3.2 (22 runs). :func:`paper_cases` lists them;
+:func:`convergence_cases` adds the same runs on a grid twice as fine, which the report uses to
+extrapolate tau_m (Richardson) and to show where nz = 250 is under-resolved. :func:`assemble_study`
+turns the finished runs into ``study.nc`` (dimensions ``ic`` x ``size_ratio``, NaN where the paper
+has no run).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import xarray as xr
+
+from . import __version__, theory
+from .diagnostics import hermite_eval
+from .params import Parameters
+from .solve import Solver
+from .study import Case
+
+__all__ = [
+    "PAPER_SIZE_RATIOS",
+    "paper_cases",
+    "convergence_cases",
+    "assemble_study",
+    "study_key",
+]
+
+#: R_d of the paper's runs for each start.
+PAPER_SIZE_RATIOS: dict[str, np.ndarray] = {
+    "stable": np.round(np.arange(11, 51) / 10.0, 1),
+    "unstable": np.round(np.arange(11, 33) / 10.0, 1),
+}
+ICS = ("stable", "unstable")
+ALL_RD = PAPER_SIZE_RATIOS["stable"]
+
+
+def paper_cases(
+    nz: int = 250, solver: Solver | None = None, base: Parameters | None = None
+) -> list[Case]:
+    """The paper's 62 runs (Table 1, nz = 250 by default), to steady state."""
+    base = base or Parameters()
+    solver = solver or Solver()
+    return [
+        Case(base.replace(size_ratio=float(r)), ic, nz, solver)
+        for ic in ICS
+        for r in PAPER_SIZE_RATIOS[ic]
+    ]
+
+
+def convergence_cases(
+    nz: int = 250, solver: Solver | None = None, base: Parameters | None = None
+) -> list[Case]:
+    """The same 62 runs on 2 nz cells (for the grid-convergence appendix)."""
+    return paper_cases(2 * nz, solver, base)
+
+
+def study_key(ds: xr.Dataset) -> tuple[str, float, int]:
+    """(ic, R_d rounded to 1e-9, nz) of a run dataset."""
+    return ds.attrs["ic"], round(float(ds.attrs["size_ratio"]), 9), int(ds.attrs["nz"])
+
+
+def _var(dims, data, units, long_name, **attrs) -> xr.Variable:
+    return xr.Variable(
+        dims, np.asarray(data, dtype=float), {"units": units, "long_name": long_name, **attrs}
+    )
+
+
+SCALARS = {
+    # name: (units, long name)
+    "Pe": ("1", "Peclet number at phi_s = K, eq. (Peclet)"),
+    "S_inf": ("1", "steady degree of segregation (numerical)"),
+    "S_inf_theory": ("1", "steady degree of segregation, eq. (SPe) at Pe(K)"),
+    "S_inf_exact": ("1", "steady degree of segregation of the exact steady state"),
+    "delta_m": ("1", "mixing-layer thickness / h, curvature method (numerical)"),
+    "delta_m_theory": ("1", "mixing-layer thickness / h, 2 ln(2+sqrt3)/Pe capped at 1"),
+    "delta_m_exact": ("1", "mixing-layer thickness / h of the exact steady state"),
+    "tau_m": ("s", "time to maximum mixing"),
+    "tau_m_hat": ("1", "time to maximum mixing in units of h/f_sl(K)"),
+    "tau_m_diff": ("1", "time to maximum mixing in units of h^2/D_sl(K)"),
+}
+
+
+def assemble_study(
+    runs: Mapping[tuple[str, float, int], xr.Dataset],
+    nz: int = 250,
+    n_time: int = 400,
+    params: Parameters | None = None,
+) -> xr.Dataset:
+    """Build ``study.nc`` from the finished run datasets (keyed by :func:`study_key`).
+
+    Runs on 2 nz cells, when present, fill the ``*_fine`` variables of the convergence appendix.
+    """
+    params = params or Parameters()
+    shape = (len(ICS), ALL_RD.size)
+    scal = {name: np.full(shape, np.nan) for name in SCALARS}
+    extra = {
+        name: np.full(shape, np.nan)
+        for name in (
+            "t_steady",
+            "z1",
+            "z2",
+            "z1_exact",
+            "z2_exact",
+            "n_steps",
+            "wall_time",
+            "tau_m_hat_fine",
+            "tau_m_diff_fine",
+            "S_inf_fine",
+            "delta_m_fine",
+        )
+    }
+    lith = np.full(shape, np.nan)
+    t_hat_max = 0.0
+    for (_, _, n), ds in runs.items():
+        if n == nz:
+            t_hat_max = max(t_hat_max, float(ds["t_hat"][-1]))
+    t_hat = np.concatenate([[0.0], np.geomspace(1e-3, max(t_hat_max, 1e-2), n_time - 1)])
+    S = np.full(shape + (t_hat.size,), np.nan)
+    z_hat = (np.arange(nz) + 0.5) / nz
+    phi_final = np.full(shape + (nz,), np.nan)
+    phi_exact = np.full((ALL_RD.size, nz), np.nan)
+    rd2: dict[str, xr.Dataset] = {}
+    for (ic, r, n), ds in runs.items():
+        i = ICS.index(ic)
+        matches = np.flatnonzero(np.isclose(ALL_RD, r))
+        if matches.size != 1:
+            continue
+        j = int(matches[0])
+        if n == 2 * nz:
+            extra["tau_m_hat_fine"][i, j] = float(ds["tau_m_hat"])
+            extra["tau_m_diff_fine"][i, j] = float(ds["tau_m_diff"])
+            extra["S_inf_fine"][i, j] = float(ds["S_inf"])
+            extra["delta_m_fine"][i, j] = float(ds["delta_m"])
+            continue
+        if n != nz:
+            continue
+        for name in SCALARS:
+            scal[name][i, j] = float(ds[name])
+        extra["t_steady"][i, j] = float(ds["t"][-1])
+        extra["z1"][i, j] = ds["delta_m"].attrs["z1"]
+        extra["z2"][i, j] = ds["delta_m"].attrs["z2"]
+        extra["z1_exact"][i, j] = ds["delta_m_exact"].attrs["z1"]
+        extra["z2_exact"][i, j] = ds["delta_m_exact"].attrs["z2"]
+        extra["n_steps"][i, j] = ds.attrs["n_steps"]
+        extra["wall_time"][i, j] = ds.attrs["wall_time_s"]
+        lith[i, j] = theory.delta_m_lithostatic(
+            Parameters.from_mapping({k: ds.attrs[k] for k in Parameters.field_names()})
+        )
+        per_s = ds.attrs["t_hat_per_s"]
+        S[i, j] = hermite_eval(
+            ds["t_step"].values * per_s, ds["S_step"].values, ds["dS_dt_step"].values / per_s, t_hat
+        )
+        phi_final[i, j] = ds["phi_s"].values[-1]
+        phi_exact[j] = ds["phi_s_exact"].values
+        if abs(r - 2.0) < 1e-9:
+            rd2[ic] = ds
+    dims = ("ic", "size_ratio")
+    data = {name: _var(dims, scal[name], *SCALARS[name]) for name in SCALARS}
+    data["delta_m_lithostatic_estimate"] = _var(
+        dims, lith, "1", "mixing-layer thickness / h for lithostatic pressure, eq. (delta_m_Pe_eff)"
+    )
+    data["t_steady"] = _var(dims, extra["t_steady"], "s", "time at which the run became steady")
+    for name, ln in (("z1", "lower"), ("z2", "upper")):
+        data[name] = _var(dims, extra[name], "1", f"{ln} mixing-layer edge / h (numerical)")
+        data[f"{name}_exact"] = _var(
+            dims, extra[f"{name}_exact"], "1", f"{ln} mixing-layer edge / h (exact steady state)"
+        )
+    data["n_steps"] = _var(dims, extra["n_steps"], "1", "solver steps")
+    data["wall_time"] = _var(dims, extra["wall_time"], "s", "solver wall time")
+    fine = f"on {2 * nz} cells (grid-convergence appendix)"
+    data["tau_m_hat_fine"] = _var(dims, extra["tau_m_hat_fine"], "1", f"tau_m_hat {fine}")
+    data["tau_m_diff_fine"] = _var(dims, extra["tau_m_diff_fine"], "1", f"tau_m_diff {fine}")
+    data["S_inf_fine"] = _var(dims, extra["S_inf_fine"], "1", f"S_inf {fine}")
+    data["delta_m_fine"] = _var(dims, extra["delta_m_fine"], "1", f"delta_m {fine}")
+    data["S"] = _var(
+        dims + ("t_hat",), S, "1", "degree of segregation (held at S_inf after steady state)"
+    )
+    data["M"] = _var(dims + ("t_hat",), 1.0 - S, "1", "degree of mixing 1 - S")
+    data["phi_s_final"] = _var(dims + ("z_hat",), phi_final, "1", "steady phi_s (numerical)")
+    data["phi_s_exact"] = _var(
+        ("size_ratio", "z_hat"), phi_exact, "1", "steady phi_s of the exact steady state"
+    )
+    curv = np.full(shape + (nz,), np.nan)
+    dz = 1.0 / nz
+    curv[..., 1:-1] = (phi_final[..., :-2] - 2 * phi_final[..., 1:-1] + phi_final[..., 2:]) / dz**2
+    data["d2phi_dz2_final"] = _var(
+        dims + ("z_hat",), curv, "1", "second derivative of the steady phi_s in z_hat (numerical)"
+    )
+    coords = {
+        "ic": ("ic", list(ICS), {"long_name": "initial condition"}),
+        "size_ratio": ("size_ratio", ALL_RD, {"units": "1", "long_name": "R_d = d_l/d_s"}),
+        "t_hat": ("t_hat", t_hat, {"units": "1", "long_name": "segregation time t f_sl(K)/h"}),
+        "z_hat": ("z_hat", z_hat, {"units": "1", "long_name": "nondimensional height z/h"}),
+    }
+    if len(rd2) == 2:
+        t2 = np.linspace(0.0, max(float(d["t_hat"][-1]) for d in rd2.values()), 301)
+        fields = []
+        for ic in ICS:
+            d = rd2[ic]
+            th, ph = d["t_hat"].values, d["phi_s"].values
+            fields.append(np.array([np.interp(t2, th, ph[:, k]) for k in range(nz)]).T)
+        coords["t_hat_rd2"] = (
+            "t_hat_rd2",
+            t2,
+            {"units": "1", "long_name": "segregation time (R_d = 2 fields)"},
+        )
+        data["phi_s_rd2"] = _var(
+            ("ic", "t_hat_rd2", "z_hat"),
+            np.array(fields),
+            "1",
+            "phi_s(t_hat, z_hat) at R_d = 2 (linear in time between the run's samples)",
+        )
+    attrs = {
+        "title": "granmix: the paper's 62-run study",
+        "granmix_version": __version__,
+        "nz": nz,
+        "Pe_c": theory.PE_CRITICAL,
+    }
+    rc, rneg = theory.critical_size_ratio(params)
+    attrs["R_c"], attrs["R_c_negative"] = rc, rneg
+    for k, v in params.to_dict().items():
+        if k != "size_ratio":
+            attrs[k] = v
+    return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -1,0 +1,257 @@
+"""Whole jobs: the paper's study (``granmix reproduce``) and a user's sweep (``granmix sweep``).
+
+Both run their cases through :func:`granmix.study.run_sweep` (resumable, any executor) and write
+a labelled dataset, a CSV summary and, for the paper's study, the figures and the claims report.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+from .config import RUN_KEYS, read_toml
+from .io import write_netcdf
+from .params import ParameterError, Parameters
+from .report import render_report
+from .reproduce import assemble_study, convergence_cases, paper_cases, study_key
+from .solve import Solver
+from .study import Case, SweepResult, grid_cases, run_sweep
+
+__all__ = ["JobResult", "reproduce", "sweep", "load_sweep_config", "SUMMARY_COLUMNS"]
+
+#: Scalar columns of ``summary.csv`` (after ``case_id``, ``ic``, ``nz``, ``method``, ``status``).
+SUMMARY_COLUMNS = (
+    "Pe",
+    "S_inf",
+    "S_inf_theory",
+    "S_inf_exact",
+    "delta_m",
+    "delta_m_theory",
+    "delta_m_exact",
+    "tau_m",
+    "tau_m_hat",
+    "tau_m_diff",
+)
+
+
+@dataclass
+class JobResult:
+    out: Path
+    sweep: SweepResult
+    files: list[Path] = field(default_factory=list)
+    elapsed: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.sweep.ok
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _summary_rows(datasets: list[xr.Dataset]) -> list[dict[str, Any]]:
+    rows = []
+    for ds in datasets:
+        row: dict[str, Any] = {
+            "case_id": ds.attrs.get("case_id", ""),
+            "ic": ds.attrs["ic"],
+            "nz": ds.attrs["nz"],
+            "method": ds.attrs["method"],
+            "status": ds.attrs["solver_status"],
+        }
+        for name in Parameters.field_names():
+            row[name] = ds.attrs[name]
+        for name in SUMMARY_COLUMNS:
+            row[name] = float(ds[name])
+        row["t_steady"] = float(ds["t"][-1]) if ds.attrs["solver_status"] == "steady" else np.nan
+        row["n_steps"] = ds.attrs["n_steps"]
+        row["wall_time_s"] = ds.attrs["wall_time_s"]
+        rows.append(row)
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", newline="") as fh:
+        if rows:
+            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            writer.writeheader()
+            for row in rows:
+                writer.writerow(
+                    {k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()}
+                )
+    os.replace(tmp, path)
+
+
+def reproduce(
+    out: str | os.PathLike,
+    nz: int = 250,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    figures: bool = True,
+    progress: bool = True,
+) -> JobResult:
+    """Run the paper's 62 simulations (and the same on 2 nz cells for the convergence appendix).
+
+    Writes ``study.nc``, ``summary.csv`` (the nz runs), ``report.md`` and, unless
+    ``figures=False``, ``fig2`` ... ``fig5`` as PNG and PDF, into ``out``; the runs themselves go
+    to ``out/runs/``.
+    """
+    start = time.perf_counter()
+    out = Path(out)
+    cases = paper_cases(nz) + convergence_cases(nz)
+    result = run_sweep(cases, out, workers=workers, scheduler=scheduler, progress=progress)
+    datasets = result.datasets()
+    runs = {study_key(ds): ds for ds in datasets}
+    study = assemble_study(runs, nz=nz)
+    files = [write_netcdf(study, out / "study.nc")]
+    main_runs = [ds for ds in datasets if int(ds.attrs["nz"]) == nz]
+    _write_csv(out / "summary.csv", _summary_rows(main_runs))
+    files.append(out / "summary.csv")
+    if figures:
+        from .figures import make_figures
+
+        files += make_figures(study, out)
+    elapsed = time.perf_counter() - start
+    if np.isfinite(study["S_inf"].values).sum() == len(paper_cases(nz)):
+        _write_text_atomic(out / "report.md", render_report(study, elapsed))
+        files.append(out / "report.md")
+    return JobResult(out, result, files, elapsed)
+
+
+def _sweep_dataset(datasets: list[xr.Dataset]) -> xr.Dataset:
+    """One dataset with a ``case`` dimension: parameters as coordinates, scalars as variables."""
+    n = len(datasets)
+    coords: dict[str, Any] = {"case": ("case", [ds.attrs.get("case_id", "") for ds in datasets])}
+    coords["ic"] = ("case", [ds.attrs["ic"] for ds in datasets])
+    coords["nz"] = ("case", [int(ds.attrs["nz"]) for ds in datasets])
+    coords["method"] = ("case", [ds.attrs["method"] for ds in datasets])
+    for name in Parameters.field_names():
+        values = [ds.attrs[name] for ds in datasets]
+        coords[name] = ("case", values)
+    data = {}
+    for name in SUMMARY_COLUMNS:
+        units, long_name = datasets[0][name].attrs["units"], datasets[0][name].attrs["long_name"]
+        data[name] = xr.Variable(
+            "case", [float(ds[name]) for ds in datasets], {"units": units, "long_name": long_name}
+        )
+    if n and len({int(ds.attrs["nz"]) for ds in datasets}) == 1:
+        data["phi_s_final"] = xr.Variable(
+            ("case", "z_hat"),
+            np.array([ds["phi_s"].values[-1] for ds in datasets]),
+            {"units": "1", "long_name": "final phi_s"},
+        )
+        coords["z_hat"] = ("z_hat", datasets[0]["z_hat"].values, {"units": "1"})
+    return xr.Dataset(
+        data, coords=coords, attrs={"title": "granmix sweep", "granmix_version": __version__}
+    )
+
+
+def load_sweep_config(path: str | os.PathLike) -> list[Case]:
+    """Cases of a sweep file: a grid, an explicit list, or both.
+
+    ::
+
+        [parameters]            # base values (canonical names), optional
+        E = 2.0
+
+        [sweep]                 # starts, grids and methods to combine with the grid
+        ic = ["stable", "unstable"]
+        nz = [250]
+        method = ["BDF"]
+        t_end = 1.0e5           # seconds, optional (default: to steady state)
+
+        [sweep.grid]            # the Cartesian product of these canonical parameters
+        size_ratio = [1.5, 2.0, 3.0]
+        p0 = [500.0, 1000.0]
+
+        [[cases]]               # and/or single cases: parameters plus ic/nz/method/t_end
+        size_ratio = 4.0
+        ic = "unstable"
+    """
+    raw = read_toml(path)
+    where = f"sweep config {os.fspath(path)!r}"
+    unknown = sorted(set(raw) - {"parameters", "sweep", "cases"})
+    if unknown:
+        raise ParameterError(
+            f"{where}: unknown table {unknown[0]!r}; accepted: parameters, sweep, cases"
+        )
+    base = Parameters.from_mapping(raw.get("parameters", {}))
+    cases: list[Case] = []
+    spec = raw.get("sweep")
+    if spec is not None:
+        spec = dict(spec)
+        grid = spec.pop("grid", {})
+        lists = {}
+        for key in ("ic", "nz", "method"):
+            value = spec.pop(key, {"ic": ["stable"], "nz": [250], "method": ["BDF"]}[key])
+            lists[key] = value if isinstance(value, list) else [value]
+        t_end = spec.pop("t_end", None)
+        if spec:
+            raise ParameterError(
+                f"{where}: unknown key [sweep] {sorted(spec)[0]!r}; accepted: "
+                "ic, nz, method, t_end, grid"
+            )
+        for name, values in grid.items():
+            if not isinstance(values, list) or not values:
+                raise ParameterError(f"{where}: [sweep.grid] {name} must be a non-empty list")
+        cases += grid_cases(
+            base,
+            grid,
+            lists["ic"],
+            lists["nz"],
+            lists["method"],
+            t_end=None if t_end is None else float(t_end),
+        )
+    for entry in raw.get("cases", []):
+        entry = dict(entry)
+        run = {k: entry.pop(k) for k in list(entry) if k in RUN_KEYS}
+        params = Parameters.from_mapping(entry, base=base)
+        t_end = run.get("t_end")
+        cases.append(
+            Case(
+                params,
+                run.get("ic", "stable"),
+                int(run.get("nz", 250)),
+                Solver(method=run.get("method", "BDF")),
+                None if t_end is None else float(t_end),
+            )
+        )
+    if not cases:
+        raise ParameterError(f"{where}: no cases (give a [sweep] table or [[cases]])")
+    return cases
+
+
+def sweep(
+    config: str | os.PathLike,
+    out: str | os.PathLike,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+) -> JobResult:
+    """A user's sweep from a TOML file (see :func:`granmix.config.load_sweep_config`).
+
+    Writes ``sweep.nc`` (a ``case`` dimension) and ``summary.csv``; runs go to ``out/runs/``.
+    """
+    start = time.perf_counter()
+    out = Path(out)
+    cases = load_sweep_config(config)
+    result = run_sweep(cases, out, workers=workers, scheduler=scheduler, progress=progress)
+    datasets = result.datasets()
+    files = []
+    if datasets:
+        files.append(write_netcdf(_sweep_dataset(datasets), out / "sweep.nc"))
+    _write_csv(out / "summary.csv", _summary_rows(datasets))
+    files.append(out / "summary.csv")
+    return JobResult(out, result, files, time.perf_counter() - start)

@@ -22,5 +22,7 @@ result = run_sweep(cases, out, workers=2, progress=False)
 print(result.summary())
 print(f"{'R_d':>5} {'Phi':>5} {'Pe':>8} {'S_inf':>8} {'delta_m':>8}")
 for ds in result.datasets():
-    print(f"{ds.attrs['size_ratio']:5.2f} {ds.attrs['phi_solid']:5.2f} {float(ds['Pe']):8.3f} "
-          f"{float(ds['S_inf']):8.5f} {float(ds['delta_m']):8.5f}")
+    print(
+        f"{ds.attrs['size_ratio']:5.2f} {ds.attrs['phi_solid']:5.2f} {float(ds['Pe']):8.3f} "
+        f"{float(ds['S_inf']):8.5f} {float(ds['delta_m']):8.5f}"
+    )

@@ -1,6 +1,6 @@
 """One run with the Python API: R_d = 2.5 from an unstable start, to steady state, with a figure.
 
-    python examples/single_run.py [OUT_DIR]
+python examples/single_run.py [OUT_DIR]
 """
 
 import sys
@@ -16,8 +16,10 @@ run = gm.simulate(params, ic="unstable")
 print(f"status {run.status} after {run.trajectory.n_steps} steps")
 print(f"Pe = {run.Pe:.3f}")
 print(f"S_inf = {run.S_inf:.5f} (exact {run.S_inf_exact:.5f}, eq. SPe {run.S_inf_theory:.5f})")
-print(f"delta_m = {run.delta_m:.5f} (exact {run.delta_m_exact:.5f}, "
-      f"2.634/Pe {run.delta_m_theory:.5f})")
+print(
+    f"delta_m = {run.delta_m:.5f} (exact {run.delta_m_exact:.5f}, "
+    f"2.634/Pe {run.delta_m_theory:.5f})"
+)
 print(f"tau_m = {run.tau_m:.4g} s = {run.tau_m_hat:.4f} h/f = {run.tau_m_diff:.5f} h^2/D")
 
 ds = run.to_dataset()

@@ -51,8 +51,9 @@ BASE = Case(Parameters(size_ratio=2.0), ic="stable", nz=100, solver=Solver(), t_
 
 VARIANTS = {
     "size_ratio": Case(Parameters(size_ratio=2.5), "stable", 100, Solver(), None),
-    "small_fraction": Case(Parameters(size_ratio=2.0, small_fraction=0.3), "stable", 100,
-                           Solver(), None),
+    "small_fraction": Case(
+        Parameters(size_ratio=2.0, small_fraction=0.3), "stable", 100, Solver(), None
+    ),
     "closure": Case(Parameters(size_ratio=2.0, closure="constant"), "stable", 100, Solver(), None),
     "ic": Case(Parameters(size_ratio=2.0), "unstable", 100, Solver(), None),
     "nz": Case(Parameters(size_ratio=2.0), "stable", 101, Solver(), None),
@@ -69,10 +70,19 @@ VARIANTS = {
 
 
 def test_case_id_equal_for_separately_built_equal_cases():
-    a = Case(Parameters(size_ratio=2.0, p0=1000.0), ic="stable", nz=100,
-             solver=Solver(method="BDF", rtol=1e-6), t_end=None)
-    b = Case(Parameters.from_mapping({"p0": "1000", "size_ratio": 2}), "stable", np.int64(100),
-             Solver(rtol=1e-6, method="BDF"))
+    a = Case(
+        Parameters(size_ratio=2.0, p0=1000.0),
+        ic="stable",
+        nz=100,
+        solver=Solver(method="BDF", rtol=1e-6),
+        t_end=None,
+    )
+    b = Case(
+        Parameters.from_mapping({"p0": "1000", "size_ratio": 2}),
+        "stable",
+        np.int64(100),
+        Solver(rtol=1e-6, method="BDF"),
+    )
     assert a == b
     assert a.id == b.id == BASE.id
     assert ID_RE.match(a.id)
@@ -131,10 +141,17 @@ def test_grid_cases_is_the_cartesian_product_without_duplicates():
     ids = [c.id for c in cases]
     assert len(ids) == len(set(ids))
     assert len(cases) == 2 * 2 * 2 * 2 * 2
-    got = {(c.params.size_ratio, c.params.small_fraction, c.ic, c.nz, c.solver.method)
-           for c in cases}
-    want = {(r, k, ic, n, m) for r in (1.5, 2.0) for k in (0.3, 0.5)
-            for ic in ("stable", "unstable") for n in (50, 80) for m in ("BDF", "Radau")}
+    got = {
+        (c.params.size_ratio, c.params.small_fraction, c.ic, c.nz, c.solver.method) for c in cases
+    }
+    want = {
+        (r, k, ic, n, m)
+        for r in (1.5, 2.0)
+        for k in (0.3, 0.5)
+        for ic in ("stable", "unstable")
+        for n in (50, 80)
+        for m in ("BDF", "Radau")
+    }
     assert got == want
     for c in cases:
         assert c.params.p0 == 800.0  # the base is kept
@@ -144,8 +161,11 @@ def test_grid_cases_is_the_cartesian_product_without_duplicates():
     again = grid_cases(
         base=Parameters(p0=800.0),
         grid={"size_ratio": [1.5, 2.0], "small_fraction": [0.3, 0.5]},
-        ics=("stable", "unstable"), nz=(50, 80), methods=("BDF", "Radau"),
-        solver=Solver(rtol=1e-7), t_end=5.0,
+        ics=("stable", "unstable"),
+        nz=(50, 80),
+        methods=("BDF", "Radau"),
+        solver=Solver(rtol=1e-7),
+        t_end=5.0,
     )
     assert [c.id for c in again] == ids
 
@@ -158,8 +178,9 @@ def test_grid_cases_without_grid_is_one_case_per_start_grid_method():
 
 def test_duplicate_cases_in_a_sweep_run_once(tmp_path):
     c = Case(Parameters(size_ratio=2.0), nz=60)
-    res = run_sweep([c, Case(Parameters(size_ratio=2.0), nz=60)], tmp_path, workers=1,
-                    progress=False)
+    res = run_sweep(
+        [c, Case(Parameters(size_ratio=2.0), nz=60)], tmp_path, workers=1, progress=False
+    )
     assert [o.status for o in res.outcomes] == ["done"]
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [f"{c.id}.nc"]
 
@@ -191,11 +212,14 @@ def test_resume_after_sigkill_recomputes_only_the_missing_cases(tmp_path):
     log = (tmp_path / "sweep.log").open("w")
     proc = subprocess.Popen(
         [sys.executable, str(script), str(out), json.dumps(KILL_SIZE_RATIOS), str(KILL_NZ)],
-        stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
     )
     try:
-        _wait_for(lambda: runs.is_dir() and len(_finished(runs)) >= 2, 90,
-                  "two finished cases", proc)
+        _wait_for(
+            lambda: runs.is_dir() and len(_finished(runs)) >= 2, 90, "two finished cases", proc
+        )
         still_running = proc.poll() is None
         if still_running:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -204,8 +228,9 @@ def test_resume_after_sigkill_recomputes_only_the_missing_cases(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
         log.close()
-    assert still_running, "the sweep exited before it was killed:\n" + (
-        tmp_path / "sweep.log").read_text()
+    assert still_running, (
+        "the sweep exited before it was killed:\n" + (tmp_path / "sweep.log").read_text()
+    )
     assert proc.returncode == -signal.SIGKILL
 
     # only complete results or hidden temporaries are left
@@ -281,8 +306,9 @@ def test_a_failing_case_does_not_stop_the_others(tmp_path, workers):
 
     # rerun: the failure is retried (its record rewritten), the finished cases are not rerun
     failed.write_text(json.dumps({"case": {}, "message": "sentinel"}))
-    stamps = {c.id: ((runs / f"{c.id}.nc").stat().st_mtime_ns, _sha256(runs / f"{c.id}.nc"))
-              for c in GOOD}
+    stamps = {
+        c.id: ((runs / f"{c.id}.nc").stat().st_mtime_ns, _sha256(runs / f"{c.id}.nc")) for c in GOOD
+    }
     res2 = run_sweep(cases, tmp_path, workers=workers, progress=False)
     assert [o.status for o in res2.outcomes] == ["cached", "failed", "cached"]
     assert "maximum number of steps" in json.loads(failed.read_text())["message"]
@@ -332,11 +358,21 @@ def _assert_same_results(ref: list, other: list) -> None:
         assert a.attrs["case_id"] == b.attrs["case_id"] == case.id
         for name in ("t", "z", "phi_s", "S"):
             assert a[name].shape == b[name].shape, name
-            np.testing.assert_allclose(b[name].values, a[name].values, rtol=0, atol=1e-12,
-                                       err_msg=f"{name} of {case.label()}")
+            np.testing.assert_allclose(
+                b[name].values,
+                a[name].values,
+                rtol=0,
+                atol=1e-12,
+                err_msg=f"{name} of {case.label()}",
+            )
         for name in SCALARS:
-            np.testing.assert_allclose(b[name].item(), a[name].item(), rtol=0, atol=1e-12,
-                                       err_msg=f"{name} of {case.label()}")
+            np.testing.assert_allclose(
+                b[name].item(),
+                a[name].item(),
+                rtol=0,
+                atol=1e-12,
+                err_msg=f"{name} of {case.label()}",
+            )
 
 
 @pytest.fixture(scope="module")

@@ -260,8 +260,10 @@ def run_sweep(
             outcomes[case.id] = CaseOutcome(case, "failed", None, message)
 
     # longest first (finer grids, larger R_d, unstable starts), so the pool's tail stays short
-    todo.sort(key=lambda c: (c.nz, c.params.size_ratio * (1.5 if c.ic == "unstable" else 1.0)),
-              reverse=True)
+    todo.sort(
+        key=lambda c: (c.nz, c.params.size_ratio * (1.5 if c.ic == "unstable" else 1.0)),
+        reverse=True,
+    )
     bar = tqdm(total=len(todo), desc="cases", unit="case", disable=not progress or not todo)
     try:
         if todo and workers == 1 and scheduler is None:

@@ -179,3 +179,65 @@ def test_solver_failure_is_exit_1_without_file(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "solver failed" in err[0] and "maximum number of steps" in err[0]
     assert not out.exists()
+
+
+def test_sweep_command(tmp_path):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(
+        "[parameters]\nE = 2.0\n[sweep]\nic = ['stable', 'unstable']\nnz = [100]\n"
+        "[sweep.grid]\nsize_ratio = [1.5, 2.0]\n[[cases]]\nsize_ratio = 3.0\nnz = 160\n"
+    )
+    out = tmp_path / "out"
+    proc = granmix("sweep", "--config", str(cfg), "--out", str(out), "--workers", "2", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    ds = open_dataset(out / "sweep.nc")
+    assert ds.sizes["case"] == 5
+    assert set(ds["ic"].values) == {"stable", "unstable"}
+    assert np.all(ds["E"].values == 2.0)
+    assert sorted(ds["size_ratio"].values) == [1.5, 1.5, 2.0, 2.0, 3.0]
+    assert (out / "summary.csv").read_text().count("\n") == 6
+    assert "phi_s_final" not in ds  # mixed nz: no common profile axis
+    again = granmix("sweep", "--config", str(cfg), "--out", str(out), "--quiet")
+    assert "5 already finished" in again.stdout
+
+
+BAD_SWEEP = [
+    ("[sweep]\nic = ['stable']\ncolour = 1\n", "unknown key [sweep] 'colour'"),
+    ("[sweep.grid]\nsize_ratio = []\n", "size_ratio must be a non-empty list"),
+    ("[sweep.grid]\nsize_ratio = [0.5]\n", "size_ratio=0.5 is outside"),
+    ("[parameters]\nE = -1\n[sweep]\n", "E=-1 is outside"),
+    ("[extras]\nx = 1\n", "unknown table 'extras'"),
+    ("", "no cases"),
+    ("[[cases]]\nsize_ratio = 2\nic = 'sideways'\n", "ic='sideways' is not known"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD_SWEEP)
+def test_bad_sweep_config(text, message, tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--config", str(cfg), "--out", str(out)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--nz", "4"], "nz=4 is outside"),
+        (["--workers", "0"], "--workers=0 is outside the accepted range [1, inf)"),
+        (["--nz", "100"], "use nz >= 146"),
+    ],
+)
+def test_bad_reproduce_input(args, message, tmp_path, capsys):
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "--out", str(out), *args])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()

@@ -82,6 +82,13 @@ class Case:
         text = json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
+    def validate(self) -> None:
+        """Raise ParameterError now if the case cannot run (e.g. its grid is too coarse)."""
+        from .grid import Grid
+        from .model import SegregationModel
+
+        SegregationModel(self.params, Grid(self.nz))
+
     def label(self) -> str:
         return f"R_d={self.params.size_ratio:g} {self.ic} nz={self.nz} {self.solver.method}"
 
@@ -231,14 +238,18 @@ def run_sweep(
         workers = os.cpu_count() or 1
     if workers < 1:
         raise ParameterError(f"workers={workers} is outside the accepted range [1, inf)")
+    unique: dict[str, Case] = {}
+    for c in cases:
+        unique.setdefault(c.id, c)
+    # bad input is refused before any work, not recorded as failures; the largest R_d first, so a
+    # too-coarse grid is reported with the nz that the whole sweep needs
+    for c in sorted(unique.values(), key=lambda c: -c.params.size_ratio):
+        c.validate()
     runs = Path(out) / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     # temporary files of an interrupted sweep (one sweep per folder at a time)
     for stale in runs.glob(".*.tmp"):
         stale.unlink(missing_ok=True)
-    unique: dict[str, Case] = {}
-    for c in cases:
-        unique.setdefault(c.id, c)
     outcomes: dict[str, CaseOutcome] = {}
     todo = []
     for cid, c in unique.items():

@@ -125,7 +125,7 @@ def test_tau_m_on_a_known_curve():
 def test_tau_m_refines_beyond_the_record():
     r = simulate(Parameters(size_ratio=2.0), ic="unstable")
     tr = r.trajectory
-    s = tr.observed[:, 0]
+    s = tr.S_steps
     # the refined minimum lies inside one of the two steps around the recorded argmin
     k = int(np.argmin(s))
     assert tr.t_steps[k - 1] <= r.tau_m_diff <= tr.t_steps[k + 1]

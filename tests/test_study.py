@@ -74,14 +74,14 @@ def test_case_id_equal_for_separately_built_equal_cases():
         Parameters(size_ratio=2.0, p0=1000.0),
         ic="stable",
         nz=100,
-        solver=Solver(method="BDF", rtol=1e-6),
+        solver=Solver(method="EXTRAP", rtol=1e-6),
         t_end=None,
     )
     b = Case(
         Parameters.from_mapping({"p0": "1000", "size_ratio": 2}),
         "stable",
         np.int64(100),
-        Solver(rtol=1e-6, method="BDF"),
+        Solver(rtol=1e-6, method="EXTRAP"),
     )
     assert a == b
     assert a.id == b.id == BASE.id

@@ -109,7 +109,7 @@ def run(size_ratio, ic, nz, method, t_end, params, config, out, plot) -> None:
             f"ic={ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
         )
     nz = nz if nz is not None else settings.get("nz", 250)
-    method = method or settings.get("method", "BDF")
+    method = method or settings.get("method", "EXTRAP")
     t_end = t_end if t_end is not None else settings.get("t_end")
     solver = Solver(method=method)
     for target in (out, plot):

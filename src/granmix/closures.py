@@ -77,6 +77,12 @@ class Closure(ABC):
         d, dd = self.diffusivity(phi, z_hat)
         return (f, df, d, dd) if derivatives else (f, None, d, None)
 
+    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float] | None:
+        """(F(z), D(z), chi, w0, w1) such that f_sl = F (1 - chi phi)^2 [w0 + w1 (1 - phi)] and
+        D_sl = D (1 - chi phi)^2, for the compiled engine; None if the closure has another form.
+        """
+        return None
+
     # ------------------------------------------------------------------ derived
     def peclet(self, phi: ArrayLike, z_hat: ArrayLike = 0.5) -> Array:
         """Local Peclet number Pe = h f_sl / D_sl, eq. (Peclet)."""
@@ -151,6 +157,13 @@ class Trewhela2021(Closure):
         gd = p.A * self.shear_rate(z_hat)
         return gd * dbar**2, 2.0 * gd * dbar * ddbar
 
+    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float] | None:
+        p = self.params
+        r1 = p.size_ratio - 1.0
+        gdot = self.shear_rate(z_hat)
+        f = p.B * p.rho_grain * p.g * gdot * p.d_large**2 / self.pressure(z_hat)
+        return f, p.A * gdot * p.d_large**2, p.chi_d, r1, p.E * r1**2
+
     def coefficients(
         self, phi: ArrayLike, z_hat: ArrayLike, derivatives: bool = True
     ) -> tuple[Array, Array | None, Array, Array | None]:
@@ -189,6 +202,12 @@ class ConstantClosure(Trewhela2021):
         k = np.full(shape, self.params.small_fraction)
         d, _ = super().diffusivity(k, np.broadcast_to(z_hat, shape))
         return d, np.zeros(shape)
+
+    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float] | None:
+        z = np.asarray(z_hat, dtype=float)
+        f, _ = self.velocity(np.zeros_like(z), z)
+        d, _ = self.diffusivity(np.zeros_like(z), z)
+        return f, d, 0.0, 1.0, 0.0
 
 
 #: name -> closure class; every closure here is run through the same tests.

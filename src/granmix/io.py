@@ -92,10 +92,10 @@ def run_to_dataset(run: Run) -> xr.Dataset:
     tr = run.trajectory
     sec = run.model.seconds_per_t_diff
     data["t_step"] = _var("step", tr.t_steps * sec, "s", "time at the end of each solver step")
-    data["S_step"] = _var("step", tr.observed[:, 0], "1", "S at the end of each solver step")
+    data["S_step"] = _var("step", tr.S_steps, "1", "S at the end of each solver step")
     data["dS_dt_step"] = _var(
         "step",
-        tr.observed[:, 1] / sec,
+        tr.dS_steps / sec,
         "s-1",
         "exact dS/dt at the end of each solver step (with S_step: a cubic Hermite dense output)",
     )

@@ -121,6 +121,18 @@ class SegregationModel:
         lower, main, upper = self.jacobian_bands(phi)
         return sp.diags([lower, main, upper], [-1, 0, 1], format="csc")
 
+    def fast_form(self) -> tuple[Array, Array, float, float, float] | None:
+        """The closure on the interior faces in the compiled engine's nondimensional form:
+        s = a_s (1 - chi phi)^2 [w0 + w1 (1 - phi)], d = a_d (1 - chi phi)^2; None if the
+        closure is not of that form."""
+        form = self.closure.fast_form(self._zf)
+        if form is None:
+            return None
+        f, d, chi, w0, w1 = form
+        a_s = np.ascontiguousarray(np.broadcast_to(self._s_scale * f, self._zf.shape), float)
+        a_d = np.ascontiguousarray(np.broadcast_to(d / self.D_ref, self._zf.shape), float)
+        return a_s, a_d, float(chi), float(w0), float(w1)
+
     # ------------------------------------------------------------------ time units
     @property
     def seconds_per_t_diff(self) -> float:

@@ -187,7 +187,7 @@ class Run:
         """
         tr = self.trajectory
         s_inf = self.S_inf if self.steady else self.S_inf_exact
-        return tau_max_mixing(tr.t_steps, tr.observed[:, 0], tr.observed[:, 1], self.ic, s_inf)
+        return tau_max_mixing(tr.t_steps, tr.S_steps, tr.dS_steps, self.ic, s_inf)
 
     @property
     def tau_m(self) -> float:
@@ -208,7 +208,7 @@ def simulate(
     params: Parameters | None = None,
     ic: str = "stable",
     nz: int = 250,
-    method: str = "BDF",
+    method: str = "EXTRAP",
     t_end: float | None = None,
     solver: Solver | None = None,
     throw: bool = True,
@@ -225,7 +225,8 @@ def simulate(
     nz
         Number of cells (the paper: 250).
     method
-        ``"BDF"`` (default), ``"Radau"`` or ``"RK45"`` (the paper's method); ignored if
+        ``"EXTRAP"`` (default, compiled), ``"BDF"``, ``"Radau"`` or ``"RK45"`` (the paper's
+        method); ignored if
         ``solver`` is given.
     t_end
         Final time in seconds; ``None`` runs until steady.
@@ -243,15 +244,7 @@ def simulate(
         if not (np.isfinite(t_end) and t_end > 0):
             raise ParameterError(f"t_end={t_end!r} s is outside the accepted range (0, inf)")
         t_end = t_end / model.seconds_per_t_diff
-    k = params.small_fraction
-    sigma2 = k * (1.0 - k)
-
-    def observer(_t: float, phi: Array, dphi: Array) -> tuple[float, float]:
-        s = degree_of_segregation(phi, k)
-        ds = 2.0 * np.mean((phi - np.mean(phi)) * dphi) / sigma2
-        return float(s), float(ds)
-
-    traj = integrate(model, phi0, solver, t_end, observer)
+    traj = integrate(model, phi0, solver, t_end)
     if throw and not traj.success:
         raise SolverError(traj.message)
     exact = exact_steady_state(model.closure) if model.closure.exact_steady_state else None

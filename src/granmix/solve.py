@@ -13,8 +13,8 @@ steps one of scipy's adaptive integrators itself, so that it can
   R_d = 1, where nothing segregates) the rate per unit t_D;
 - keep a bounded, uniformly spaced sample of the state from the per-step dense output, whatever
   the number of steps (the paper's RK45 takes ~10^5 steps: storing them all would cost GBs);
-- call an observer on every accepted step (used for S(t) and its exact rate dS/dt, which the
-  diagnostics interpolate as a cubic Hermite dense output of S);
+- record S and its exact rate dS/dt on every accepted step (the diagnostics interpolate them as a
+  cubic Hermite dense output of S), and call an optional observer there;
 - report failure (non-finite state, step-size underflow, too many steps, no steady state by
   ``t_max``) as a status with a message, never as a good-looking result.
 
@@ -39,7 +39,8 @@ __all__ = ["METHODS", "Solver", "Trajectory", "integrate"]
 Array = NDArray[np.float64]
 
 #: Implicit methods use the model's analytic tridiagonal Jacobian. RK45 is the paper's method.
-METHODS = {"BDF": si.BDF, "Radau": si.Radau, "RK45": si.RK45}
+#: EXTRAP is granmix's compiled engine (:mod:`granmix.fast`), not a scipy class.
+METHODS = {"EXTRAP": None, "BDF": si.BDF, "Radau": si.Radau, "RK45": si.RK45}
 _IMPLICIT = {"BDF", "Radau"}
 _FSAL = {"RK45"}
 
@@ -53,8 +54,10 @@ class Solver:
     Parameters
     ----------
     method
-        ``"BDF"`` (default; variable-order implicit, analytic Jacobian), ``"Radau"`` (implicit,
-        5th order) or ``"RK45"`` (explicit Dormand–Prince, the paper's method: stable steps only,
+        ``"EXTRAP"`` (default; granmix's compiled extrapolated linearly implicit Euler, order 4,
+        analytic Jacobian, :mod:`granmix.fast`), ``"BDF"`` (scipy's variable-order implicit BDF
+        with the analytic Jacobian), ``"Radau"`` (scipy, implicit, 5th order) or ``"RK45"``
+        (explicit Dormand–Prince, the paper's method: stable steps only,
         about 10^5 steps to steady state at R_d = 2, nz = 250).
     rtol, atol
         Local error tolerances of the adaptive step control.
@@ -69,7 +72,7 @@ class Solver:
         sample is uniformly spaced with between ``n_out`` and ``2 n_out`` points.
     """
 
-    method: str = "BDF"
+    method: str = "EXTRAP"
     rtol: float = 1e-6
     atol: float = 1e-9
     steady_tol: float = 1e-8
@@ -109,6 +112,8 @@ class Trajectory:
     phi: Array  #: states at the sample times, shape (len(t), nz)
     t_steps: Array  #: accepted step ends (t = 0 included)
     observed: Array  #: observer values at t_steps, shape (len(t_steps), k)
+    S_steps: Array  #: degree of segregation at t_steps
+    dS_steps: Array  #: its exact rate dS/dt_D at t_steps (a Hermite dense output with S_steps)
     status: str  #: "steady", "t_end" or "failed"
     message: str
     n_steps: int
@@ -121,6 +126,101 @@ class Trajectory:
     @property
     def success(self) -> bool:
         return self.status != "failed"
+
+
+def _segregation_and_rate(y: Array, f: Array, k_mean: float) -> tuple[float, float]:
+    """S = Var(phi)/(K(1-K)) and dS/dt = 2 mean((phi - mean) f)/(K(1-K)) (mean is conserved)."""
+    sigma2 = k_mean * (1.0 - k_mean)
+    dev = y - np.mean(y)
+    return float(np.mean(dev * dev) / sigma2), float(2.0 * np.mean(dev * f) / sigma2)
+
+
+def hermite_states(t_nodes: Array, y: Array, f: Array, t: Array) -> Array:
+    """Cubic Hermite dense output of states from values and derivatives at step ends."""
+    k = np.clip(np.searchsorted(t_nodes, t, side="right") - 1, 0, t_nodes.size - 2)
+    h = (t_nodes[k + 1] - t_nodes[k])[:, None]
+    s = np.clip((t - t_nodes[k]) / h[:, 0], 0.0, 1.0)[:, None]
+    h00 = (1 + 2 * s) * (1 - s) ** 2
+    h10 = s * (1 - s) ** 2
+    h01 = s**2 * (3 - 2 * s)
+    h11 = s**2 * (s - 1)
+    return h00 * y[k] + h10 * h * f[k] + h01 * y[k + 1] + h11 * h * f[k + 1]
+
+
+_MESSAGES = {
+    "steady": "steady state (max rate < {tol:g})",
+    "t_end": "reached t_end",
+    "max_steps": "maximum number of steps ({max_steps}) reached at t_D={t:.6g}; increase max_steps",
+    "step_underflow": "step size underflow at t_D={t:.6g}: the problem is too stiff or "
+    "ill-posed for the tolerances",
+    "non_finite": "non-finite phi_s at t_D={t:.6g}",
+    "no_steady": "no steady state by t_D={t:.6g}; raise t_max_diff or loosen steady_tol",
+}
+
+
+def _integrate_compiled(
+    model: SegregationModel,
+    phi0: Array,
+    solver: Solver,
+    t_end: float | None,
+    observer: Observer | None,
+    rate_scale: float,
+) -> Trajectory:
+    from .fast import integrate_one
+
+    form = model.fast_form()
+    if form is None:
+        raise ParameterError(
+            f"method='EXTRAP' supports the built-in closures only, not {model.closure.name!r}; "
+            "use method='BDF'"
+        )
+    max_steps = min(int(solver.max_steps), 200_000)
+    start = time.perf_counter()
+    out = integrate_one(
+        phi0,
+        form,
+        model.params.small_fraction,
+        t_end or 0.0,
+        solver.t_max_diff,
+        solver.rtol,
+        solver.atol,
+        solver.steady_tol,
+        rate_scale,
+        max_steps,
+    )
+    wall = time.perf_counter() - start
+    status = out["status"]
+    t_nodes = out["t"]
+    t_last = float(t_nodes[-1])
+    message = _MESSAGES[status].format(tol=solver.steady_tol, max_steps=max_steps, t=t_last)
+    if status not in ("steady", "t_end"):
+        status = "failed"
+    if status == "failed":
+        t_s, y_s = t_nodes, out["y"]
+    else:
+        t_s = np.linspace(0.0, t_last, solver.n_out)
+        y_s = hermite_states(t_nodes, out["y"], out["f"], t_s)
+        y_s[0], y_s[-1] = out["y"][0], out["y"][-1]
+    obs = []
+    if observer is not None:
+        obs = [
+            observer(float(t), y, f) for t, y, f in zip(t_nodes, out["y"], out["f"], strict=True)
+        ]
+    return Trajectory(
+        t=np.asarray(t_s),
+        phi=np.asarray(y_s),
+        t_steps=t_nodes,
+        observed=np.asarray(obs, dtype=float).reshape(len(t_nodes), -1),
+        S_steps=out["S"],
+        dS_steps=out["dS"],
+        status=status,
+        message=message,
+        n_steps=out["n_steps"],
+        n_rhs=out["n_rhs"],
+        n_jac=out["n_steps"],
+        n_lu=4 * out["n_steps"],
+        wall_time=wall,
+    )
 
 
 class _NonFinite(ArithmeticError):
@@ -178,6 +278,8 @@ def integrate(
         raise ParameterError(f"t_end={t_end!r} is outside the accepted range (0, inf)")
     phi0 = np.asarray(phi0, dtype=float)
     rate_scale = min(1.0, 1.0 / model.t_hat_per_t_diff) if model.t_hat_per_t_diff > 0 else 1.0
+    if solver.method == "EXTRAP":
+        return _integrate_compiled(model, phi0, solver, t_end, observer, rate_scale)
     t_bound = t_end if t_end is not None else solver.t_max_diff
 
     def fun(t: float, y: Array) -> Array:
@@ -205,6 +307,8 @@ def integrate(
     t_steps = [0.0]
     dydt0 = model.rhs(phi0)
     obs = [observer(0.0, phi0, dydt0)] if observer else []
+    k_mean = model.params.small_fraction
+    seg = [_segregation_and_rate(phi0, dydt0, k_mean)]
     status, message, n_extra = "failed", "", 1
     n_steps = 0
     y_check, t_check, rate = phi0.copy(), 0.0, np.inf
@@ -238,6 +342,7 @@ def integrate(
             rate = np.max(np.abs(y - y_check)) / (ode.t - t_check) * rate_scale
             y_check, t_check = y.copy(), ode.t
         t_steps.append(ode.t)
+        seg.append(_segregation_and_rate(y, dydt, k_mean))
         if observer:
             obs.append(observer(ode.t, y, dydt))
         if t_end is None and rate < solver.steady_tol:
@@ -270,6 +375,8 @@ def integrate(
         phi=np.asarray(y_s),
         t_steps=np.asarray(t_steps),
         observed=np.asarray(obs, dtype=float).reshape(len(t_steps), -1),
+        S_steps=np.asarray(seg)[:, 0],
+        dS_steps=np.asarray(seg)[:, 1],
         status=status,
         message=message,
         n_steps=n_steps,

@@ -98,7 +98,7 @@ def grid_cases(
     grid: Mapping[str, Sequence[Any]] | None = None,
     ics: Iterable[str] = ("stable",),
     nz: Iterable[int] = (250,),
-    methods: Iterable[str] = ("BDF",),
+    methods: Iterable[str] = ("EXTRAP",),
     solver: Solver | None = None,
     t_end: float | None = None,
 ) -> list[Case]:

@@ -169,7 +169,7 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case]:
         [sweep]                 # starts, grids and methods to combine with the grid
         ic = ["stable", "unstable"]
         nz = [250]
-        method = ["BDF"]
+        method = ["EXTRAP"]
         t_end = 1.0e5           # seconds, optional (default: to steady state)
 
         [sweep.grid]            # the Cartesian product of these canonical parameters
@@ -195,7 +195,7 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case]:
         grid = spec.pop("grid", {})
         lists = {}
         for key in ("ic", "nz", "method"):
-            value = spec.pop(key, {"ic": ["stable"], "nz": [250], "method": ["BDF"]}[key])
+            value = spec.pop(key, {"ic": ["stable"], "nz": [250], "method": ["EXTRAP"]}[key])
             lists[key] = value if isinstance(value, list) else [value]
         t_end = spec.pop("t_end", None)
         if spec:
@@ -224,7 +224,7 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case]:
                 params,
                 run.get("ic", "stable"),
                 int(run.get("nz", 250)),
-                Solver(method=run.get("method", "BDF")),
+                Solver(method=run.get("method", "EXTRAP")),
                 None if t_end is None else float(t_end),
             )
         )

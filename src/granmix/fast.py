@@ -1,0 +1,389 @@
+r"""The compiled engine: extrapolated linearly implicit Euler on the model's exact discretisation.
+
+Method ``"EXTRAP"``. One step of size H freezes the analytic tridiagonal Jacobian J and, for the
+substep sequence n_j = 1, 2, ..., k, takes n_j linearly implicit Euler substeps of h = H/n_j,
+
+.. math::  (I - h J)\,\Delta = h\,F(y_i), \qquad y_{i+1} = y_i + \Delta,
+
+then extrapolates the k results (Aitken–Neville in h, since the method's error expands in powers
+of h) to order k; the difference between the last two extrapolants is the error estimate that
+drives the step size. Every substep conserves mass exactly (J has zero column sums because the
+fluxes telescope), and the tridiagonal systems are M-matrices under the model's cell-Peclet
+guard, so the Thomas algorithm needs no pivoting.
+
+The right-hand side and Jacobian here are the same finite-volume formulas as
+:class:`~granmix.model.SegregationModel` (a test holds them equal to round-off), written for
+closures of the form f = F(z) (1 - chi phi)^2 [w0 + w1 (1 - phi)], D = D(z) (1 - chi phi)^2,
+which covers both registry closures (``Closure.fast_form``). Compiled with numba; cases of a batch
+run in parallel threads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["integrate_one", "integrate_batch", "rhs_compiled", "STATUS"]
+
+#: status codes of the kernels
+STATUS = {
+    0: "steady",
+    1: "t_end",
+    2: "max_steps",
+    3: "step_underflow",
+    4: "non_finite",
+    5: "no_steady",
+}
+_K = 4  # extrapolation order (substep sequence 1, 2, 3, 4: 10 solves per step)
+
+
+@njit(cache=True)
+def _rhs(phi, a_s, a_d, chi, w0, w1, dz, out):
+    n = phi.size
+    prev = 0.0
+    for i in range(n - 1):
+        pf = 0.5 * (phi[i] + phi[i + 1])
+        b = 1.0 - chi * pf
+        b2 = b * b
+        q = a_s[i] * b2 * (w0 + w1 * (1.0 - pf)) * pf * (1.0 - pf)
+        q += a_d[i] * b2 * (phi[i + 1] - phi[i]) / dz
+        out[i] = (q - prev) / dz
+        prev = q
+    out[n - 1] = -prev / dz
+
+
+@njit(cache=True)
+def _jacobian(phi, a_s, a_d, chi, w0, w1, dz, lower, main, upper):
+    n = phi.size
+    for i in range(n):
+        main[i] = 0.0
+    for i in range(n - 1):
+        pf = 0.5 * (phi[i] + phi[i + 1])
+        b = 1.0 - chi * pf
+        w = w0 + w1 * (1.0 - pf)
+        s = a_s[i] * b * b * w
+        ds = a_s[i] * (-2.0 * chi * b * w - b * b * w1)
+        d = a_d[i] * b * b
+        dd = a_d[i] * (-2.0 * chi * b)
+        grad = (phi[i + 1] - phi[i]) / dz
+        half = 0.5 * (ds * pf * (1.0 - pf) + s * (1.0 - 2.0 * pf) + dd * grad)
+        ql = half - d / dz
+        qr = half + d / dz
+        main[i] += ql / dz
+        main[i + 1] -= qr / dz
+        upper[i] = qr / dz
+        lower[i] = -ql / dz
+
+
+@njit(cache=True)
+def _factor(h, lower, main, upper, cp, dinv):
+    """LU of I - h J (Thomas); returns False if a pivot is not positive and finite."""
+    n = main.size
+    piv = 1.0 - h * main[0]
+    for i in range(n):
+        if i > 0:
+            piv = 1.0 - h * main[i] - (-h * lower[i - 1]) * cp[i - 1]
+        if not (piv > 0.0) or not np.isfinite(piv):
+            return False
+        dinv[i] = 1.0 / piv
+        if i < n - 1:
+            cp[i] = -h * upper[i] * dinv[i]
+    return True
+
+
+@njit(cache=True)
+def _solve(h, lower, cp, dinv, rhs, x):
+    n = rhs.size
+    x[0] = rhs[0] * dinv[0]
+    for i in range(1, n):
+        x[i] = (rhs[i] + h * lower[i - 1] * x[i - 1]) * dinv[i]
+    for i in range(n - 2, -1, -1):
+        x[i] -= cp[i] * x[i + 1]
+
+
+@njit(cache=True)
+def _seg(y, f, k_mean, sigma2):
+    n = y.size
+    mean = 0.0
+    for i in range(n):
+        mean += y[i]
+    mean /= n
+    var = 0.0
+    ds = 0.0
+    for i in range(n):
+        var += (y[i] - mean) ** 2
+        ds += (y[i] - mean) * f[i]
+    return var / n / sigma2, 2.0 * ds / n / sigma2
+
+
+@njit(cache=True)
+def _integrate(
+    phi0,
+    a_s,
+    a_d,
+    chi,
+    w0,
+    w1,
+    k_mean,
+    t_end,
+    t_max,
+    rtol,
+    atol,
+    steady_tol,
+    rate_scale,
+    max_steps,
+    store_states,
+    t_rec,
+    s_rec,
+    ds_rec,
+    y_rec,
+    f_rec,
+):
+    """Core loop. Returns (status, n_steps, n_rhs, t_final, y_final)."""
+    n = phi0.size
+    dz = 1.0 / n
+    sigma2 = k_mean * (1.0 - k_mean)
+    y = phi0.copy()
+    f = np.empty(n)
+    _rhs(y, a_s, a_d, chi, w0, w1, dz, f)
+    n_rhs = 1
+    lower, main, upper = np.empty(n - 1), np.empty(n), np.empty(n - 1)
+    cp, dinv = np.empty(n - 1), np.empty(n)
+    table = np.empty((_K, n))
+    row = np.empty((_K, n))
+    yj, fj, dx, ynew, fnew = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    s0, d0 = _seg(y, f, k_mean, sigma2)
+    t_rec[0], s_rec[0], ds_rec[0] = 0.0, s0, d0
+    if store_states:
+        y_rec[0], f_rec[0] = y, f
+    t, H = 0.0, 1e-7
+    n_steps = 0
+    cap = t_rec.size
+    while True:
+        if n_steps >= max_steps or n_steps + 1 >= cap:
+            return 2, n_steps, n_rhs, t, y
+        if t_end > 0.0 and t + H > t_end:
+            H = t_end - t
+        _jacobian(y, a_s, a_d, chi, w0, w1, dz, lower, main, upper)
+        ok = True
+        for j in range(_K):
+            nj = j + 1
+            h = H / nj
+            if not _factor(h, lower, main, upper, cp, dinv):
+                ok = False
+                break
+            yj[:] = y
+            for sub in range(nj):
+                if sub == 0:
+                    fj[:] = f
+                else:
+                    _rhs(yj, a_s, a_d, chi, w0, w1, dz, fj)
+                    n_rhs += 1
+                for i in range(n):
+                    fj[i] *= h
+                _solve(h, lower, cp, dinv, fj, dx)
+                for i in range(n):
+                    yj[i] += dx[i]
+            # Aitken-Neville in h: row j from the previous row (held in ``table``)
+            for i in range(n):
+                row[0, i] = yj[i]
+            for lvl in range(1, nj):
+                ratio = nj / (nj - lvl) - 1.0
+                for i in range(n):
+                    row[lvl, i] = row[lvl - 1, i] + (row[lvl - 1, i] - table[lvl - 1, i]) / ratio
+            for lvl in range(nj):
+                for i in range(n):
+                    table[lvl, i] = row[lvl, i]
+        err = 0.0
+        if ok:
+            for i in range(n):
+                ynew[i] = table[_K - 1, i]
+                sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
+                e = abs(ynew[i] - table[_K - 2, i]) / sc
+                if not np.isfinite(e):
+                    ok = False
+                    break
+                err = max(err, e)
+        if not ok or err > 1.0:
+            H *= 0.25 if not ok else max(0.2, 0.9 * err ** (-1.0 / _K))
+            if H < 1e-14 * max(t, 1e-10):
+                return 3, n_steps, n_rhs, t, y
+            continue
+        _rhs(ynew, a_s, a_d, chi, w0, w1, dz, fnew)
+        n_rhs += 1
+        rate = 0.0
+        for i in range(n):
+            if not np.isfinite(ynew[i]):
+                return 4, n_steps, n_rhs, t, y
+            rate = max(rate, abs(ynew[i] - y[i]))
+        rate = rate / H * rate_scale
+        t += H
+        n_steps += 1
+        y[:] = ynew
+        f[:] = fnew
+        s1, d1 = _seg(y, f, k_mean, sigma2)
+        t_rec[n_steps], s_rec[n_steps], ds_rec[n_steps] = t, s1, d1
+        if store_states:
+            y_rec[n_steps], f_rec[n_steps] = y, f
+        if t_end <= 0.0 and rate < steady_tol:
+            return 0, n_steps, n_rhs, t, y
+        if t_end > 0.0 and t >= t_end * (1.0 - 1e-14):
+            return 1, n_steps, n_rhs, t, y
+        if t_end <= 0.0 and t >= t_max:
+            return 5, n_steps, n_rhs, t, y
+        H *= min(4.0, max(0.2, 0.9 * (0.5 / max(err, 1e-10)) ** (1.0 / _K)))
+
+
+def integrate_one(phi0, form, k_mean, t_end, t_max, rtol, atol, steady_tol, rate_scale, max_steps):
+    """One case; stores the state and rhs at every step end (for dense output).
+
+    ``form`` is (a_s, a_d, chi, w0, w1) of the nondimensional closure on the interior faces;
+    ``t_end <= 0`` runs to steady state. Returns a dict of arrays.
+    """
+    n = phi0.size
+    cap = int(max_steps) + 2
+    t_rec, s_rec, ds_rec = np.empty(cap), np.empty(cap), np.empty(cap)
+    y_rec, f_rec = np.empty((cap, n)), np.empty((cap, n))
+    a_s, a_d, chi, w0, w1 = form
+    status, n_steps, n_rhs, t, y = _integrate(
+        np.ascontiguousarray(phi0, dtype=np.float64),
+        a_s,
+        a_d,
+        chi,
+        w0,
+        w1,
+        k_mean,
+        t_end,
+        t_max,
+        rtol,
+        atol,
+        steady_tol,
+        rate_scale,
+        int(max_steps),
+        True,
+        t_rec,
+        s_rec,
+        ds_rec,
+        y_rec,
+        f_rec,
+    )
+    m = n_steps + 1
+    return {
+        "status": STATUS[int(status)],
+        "n_steps": int(n_steps),
+        "n_rhs": int(n_rhs),
+        "t": t_rec[:m].copy(),
+        "S": s_rec[:m].copy(),
+        "dS": ds_rec[:m].copy(),
+        "y": y_rec[:m].copy(),
+        "f": f_rec[:m].copy(),
+    }
+
+
+@njit(cache=True, parallel=True)
+def _batch(
+    phi0,
+    a_s,
+    a_d,
+    chi,
+    w0,
+    w1,
+    k_mean,
+    t_end,
+    t_max,
+    rtol,
+    atol,
+    steady_tol,
+    rate_scale,
+    max_steps,
+    t_rec,
+    s_rec,
+    ds_rec,
+    status,
+    n_steps,
+    n_rhs,
+    y_final,
+):
+    dummy = np.empty((1, 1))
+    for c in prange(phi0.shape[0]):
+        st, ns, nr, _t, y = _integrate(
+            phi0[c],
+            a_s[c],
+            a_d[c],
+            chi[c],
+            w0[c],
+            w1[c],
+            k_mean[c],
+            t_end[c],
+            t_max,
+            rtol,
+            atol,
+            steady_tol,
+            rate_scale[c],
+            max_steps,
+            False,
+            t_rec[c],
+            s_rec[c],
+            ds_rec[c],
+            dummy,
+            dummy,
+        )
+        status[c], n_steps[c], n_rhs[c] = st, ns, nr
+        y_final[c] = y
+
+
+def integrate_batch(
+    phi0, forms, k_mean, t_end, t_max, rtol, atol, steady_tol, rate_scale, max_steps
+):
+    """Many cases at once, in parallel threads; records (t, S, dS/dt) at the step ends only.
+
+    Arrays are stacked over cases (first axis). Returns a dict of arrays.
+    """
+    nc, n = phi0.shape
+    cap = int(max_steps) + 2
+    t_rec, s_rec, ds_rec = (np.full((nc, cap), np.nan) for _ in range(3))
+    status = np.empty(nc, dtype=np.int64)
+    n_steps = np.empty(nc, dtype=np.int64)
+    n_rhs = np.empty(nc, dtype=np.int64)
+    y_final = np.empty((nc, n))
+    a_s, a_d, chi, w0, w1 = forms
+    _batch(
+        np.ascontiguousarray(phi0),
+        a_s,
+        a_d,
+        chi,
+        w0,
+        w1,
+        k_mean,
+        t_end,
+        t_max,
+        rtol,
+        atol,
+        steady_tol,
+        rate_scale,
+        int(max_steps),
+        t_rec,
+        s_rec,
+        ds_rec,
+        status,
+        n_steps,
+        n_rhs,
+        y_final,
+    )
+    return {
+        "status": [STATUS[int(s)] for s in status],
+        "n_steps": n_steps,
+        "n_rhs": n_rhs,
+        "t": t_rec,
+        "S": s_rec,
+        "dS": ds_rec,
+        "y": y_final,
+    }
+
+
+def rhs_compiled(phi, form):
+    """The compiled right-hand side (for tests against the reference model)."""
+    out = np.empty_like(phi)
+    a_s, a_d, chi, w0, w1 = form
+    _rhs(np.ascontiguousarray(phi, dtype=np.float64), a_s, a_d, chi, w0, w1, 1.0 / phi.size, out)
+    return out

@@ -20,6 +20,7 @@ run in parallel threads.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -40,16 +41,18 @@ _K = 4  # extrapolation order (substep sequence 1, 2, 3, 4: 10 solves per step)
 @njit(cache=True)
 def _rhs(phi, a_s, a_d, chi, w0, w1, dz, out):
     n = phi.size
+    inv = 1.0 / dz
     prev = 0.0
     for i in range(n - 1):
         pf = 0.5 * (phi[i] + phi[i + 1])
         b = 1.0 - chi * pf
         b2 = b * b
-        q = a_s[i] * b2 * (w0 + w1 * (1.0 - pf)) * pf * (1.0 - pf)
-        q += a_d[i] * b2 * (phi[i + 1] - phi[i]) / dz
-        out[i] = (q - prev) / dz
+        q = b2 * (
+            a_s[i] * (w0 + w1 * (1.0 - pf)) * pf * (1.0 - pf) + a_d[i] * (phi[i + 1] - phi[i]) * inv
+        )
+        out[i] = (q - prev) * inv
         prev = q
-    out[n - 1] = -prev / dz
+    out[n - 1] = -prev * inv
 
 
 @njit(cache=True)
@@ -188,22 +191,25 @@ def _integrate(
             for i in range(n):
                 row[0, i] = yj[i]
             for lvl in range(1, nj):
-                ratio = nj / (nj - lvl) - 1.0
+                inv_ratio = 1.0 / (nj / (nj - lvl) - 1.0)
                 for i in range(n):
-                    row[lvl, i] = row[lvl - 1, i] + (row[lvl - 1, i] - table[lvl - 1, i]) / ratio
+                    row[lvl, i] = (
+                        row[lvl - 1, i] + (row[lvl - 1, i] - table[lvl - 1, i]) * inv_ratio
+                    )
             for lvl in range(nj):
                 for i in range(n):
                     table[lvl, i] = row[lvl, i]
         err = 0.0
         if ok:
+            # RMS norm of the scaled error estimate (as scipy's integrators)
             for i in range(n):
                 ynew[i] = table[_K - 1, i]
                 sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
-                e = abs(ynew[i] - table[_K - 2, i]) / sc
-                if not np.isfinite(e):
-                    ok = False
-                    break
-                err = max(err, e)
+                e = (ynew[i] - table[_K - 2, i]) / sc
+                err += e * e
+            err = np.sqrt(err / n)
+            if not np.isfinite(err):
+                ok = False
         if not ok or err > 1.0:
             H *= 0.25 if not ok else max(0.2, 0.9 * err ** (-1.0 / _K))
             if H < 1e-14 * max(t, 1e-10):
@@ -303,9 +309,11 @@ def _batch(
     n_steps,
     n_rhs,
     y_final,
+    order,
 ):
     dummy = np.empty((1, 1))
-    for c in prange(phi0.shape[0]):
+    for pos in prange(order.size):
+        c = order[pos]
         st, ns, nr, _t, y = _integrate(
             phi0[c],
             a_s[c],
@@ -347,6 +355,10 @@ def integrate_batch(
     n_rhs = np.empty(nc, dtype=np.int64)
     y_final = np.empty((nc, n))
     a_s, a_d, chi, w0, w1 = forms
+    # the threads take contiguous blocks of ``order``: interleave the cases so that neighbours
+    # (which in a sweep tend to cost alike) go to different threads
+    threads = numba.get_num_threads()
+    order = np.concatenate([np.arange(t, nc, threads) for t in range(threads)]).astype(np.int64)
     _batch(
         np.ascontiguousarray(phi0),
         a_s,
@@ -369,6 +381,7 @@ def integrate_batch(
         n_steps,
         n_rhs,
         y_final,
+        order,
     )
     return {
         "status": [STATUS[int(s)] for s in status],

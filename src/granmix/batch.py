@@ -1,0 +1,260 @@
+"""Whole parameter studies in one call: many transient runs, or many exact steady states.
+
+:func:`simulate_batch` runs many cases through the compiled engine at once (parallel threads,
+chunked so memory stays bounded) and returns one labelled dataset with a ``case`` dimension:
+S and M on a common time grid, the final profiles, S_inf, delta_m and tau_m. A case that fails
+is reported in ``status``/``message`` and NaN in its results; the others are unaffected.
+
+:func:`steady_batch` gives the exact steady state of many parameter sets without time stepping
+(vectorised over cases): S_inf, delta_m and the profile.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import xarray as xr
+from numpy.typing import ArrayLike, NDArray
+
+from . import __version__
+from .diagnostics import hermite_eval, mixing_layer, tau_max_mixing
+from .grid import Grid
+from .initial import initial_profile
+from .model import SegregationModel
+from .params import ParameterError, Parameters
+from .solve import Solver
+from .steady import ExactSteadyState
+
+__all__ = ["simulate_batch", "steady_batch"]
+
+Array = NDArray[np.float64]
+
+_CHUNK = 256  # cases per compiled call (bounds the step-record memory)
+_RECORDS = 20_000  # step records per case in batch mode (max_steps)
+
+
+def _as_list(x, n: int) -> list:
+    if isinstance(x, (str, Parameters)) or x is None:
+        return [x] * n
+    x = list(x)
+    if len(x) != n:
+        raise ParameterError(f"expected {n} values, got {len(x)}")
+    return x
+
+
+def simulate_batch(
+    params: Sequence[Parameters],
+    ic: str | Sequence[str] = "stable",
+    nz: int = 250,
+    solver: Solver | None = None,
+    t_hat: ArrayLike | None = None,
+) -> xr.Dataset:
+    """Run every parameter set (to steady state) with the compiled engine; one dataset back.
+
+    Parameters
+    ----------
+    params
+        The parameter sets (one case each).
+    ic
+        One start for all, or one per case.
+    nz
+        Cells (one grid for the batch).
+    solver
+        Tolerances and stopping (``method`` must be ``"EXTRAP"``).
+    t_hat
+        Output times for S(t) and M(t) in units of h/f_sl(K); default 200 times, geometric
+        from 1e-3 to 100 (plus 0). After steady state S is held at S_inf.
+    """
+    from .fast import integrate_batch
+
+    solver = solver or Solver()
+    if solver.method != "EXTRAP":
+        raise ParameterError(f"simulate_batch runs method='EXTRAP' only, not {solver.method!r}")
+    params = list(params)
+    n = len(params)
+    ics = _as_list(ic, n)
+    grid = Grid(nz)
+    t_out = (
+        np.concatenate([[0.0], np.geomspace(1e-3, 100.0, 199)])
+        if t_hat is None
+        else np.asarray(t_hat, dtype=float)
+    )
+    out = {
+        name: np.full(n, np.nan)
+        for name in ("Pe", "S_inf", "delta_m", "tau_m_hat", "tau_m_diff", "t_steady_diff")
+    }
+    S = np.full((n, t_out.size), np.nan)
+    final = np.full((n, nz), np.nan)
+    status = np.empty(n, dtype=object)
+    n_steps = np.zeros(n, dtype=np.int64)
+    max_steps = min(int(solver.max_steps), _RECORDS)
+    for lo in range(0, n, _CHUNK):
+        idx = range(lo, min(lo + _CHUNK, n))
+        models = [SegregationModel(params[i], grid) for i in idx]
+        forms = [m.fast_form() for m in models]
+        if any(f is None for f in forms):
+            raise ParameterError("simulate_batch supports the built-in closures only")
+        stack = [np.array([f[k] for f in forms]) for k in range(5)]
+        phi0 = np.array([initial_profile(ics[i], grid, params[i].small_fraction) for i in idx])
+        k_mean = np.array([params[i].small_fraction for i in idx])
+        per = np.array([m.t_hat_per_t_diff for m in models])
+        rate = np.where(per > 0, np.minimum(1.0, 1.0 / np.where(per > 0, per, 1.0)), 1.0)
+        res = integrate_batch(
+            phi0,
+            stack,
+            k_mean,
+            np.zeros(len(idx)),
+            solver.t_max_diff,
+            solver.rtol,
+            solver.atol,
+            solver.steady_tol,
+            rate,
+            max_steps,
+        )
+        for j, i in enumerate(idx):
+            m, st = models[j], res["status"][j]
+            status[i], n_steps[i] = st, res["n_steps"][j]
+            out["Pe"][i] = m.closure.Pe
+            if st != "steady":
+                continue
+            k = res["n_steps"][j] + 1
+            t_rec, s_rec, ds_rec = res["t"][j, :k], res["S"][j, :k], res["dS"][j, :k]
+            scale = per[j] if per[j] > 0 else 1.0  # t_hat per t_D (t_D itself when R_d = 1)
+            S[i] = hermite_eval(t_rec * scale, s_rec, ds_rec / scale, t_out)
+            final[i] = res["y"][j]
+            out["S_inf"][i] = s_rec[-1]
+            out["delta_m"][i] = mixing_layer(final[i])[2]
+            tau = tau_max_mixing(t_rec, s_rec, ds_rec, ics[i], s_rec[-1])
+            out["tau_m_diff"][i], out["tau_m_hat"][i] = tau, tau * per[j]
+            out["t_steady_diff"][i] = t_rec[-1]
+    units = {
+        "Pe": "1",
+        "S_inf": "1",
+        "delta_m": "1",
+        "tau_m_hat": "1",
+        "tau_m_diff": "1",
+        "t_steady_diff": "1",
+    }
+    long = {
+        "Pe": "Peclet number at phi_s = K",
+        "S_inf": "steady degree of segregation",
+        "delta_m": "mixing-layer thickness / h (curvature method)",
+        "tau_m_hat": "time to maximum mixing in units of h/f_sl(K)",
+        "tau_m_diff": "time to maximum mixing in units of h^2/D_sl(K)",
+        "t_steady_diff": "time to steady state in units of h^2/D_sl(K)",
+    }
+    data = {k: ("case", v, {"units": units[k], "long_name": long[k]}) for k, v in out.items()}
+    data["S"] = (("case", "t_hat"), S, {"units": "1", "long_name": "degree of segregation"})
+    data["M"] = (("case", "t_hat"), 1.0 - S, {"units": "1", "long_name": "degree of mixing"})
+    data["phi_s_final"] = (("case", "z_hat"), final, {"units": "1", "long_name": "final phi_s"})
+    data["status"] = ("case", status.astype(str), {"long_name": "solver status"})
+    data["n_steps"] = ("case", n_steps, {"units": "1", "long_name": "solver steps"})
+    coords = {
+        "t_hat": ("t_hat", t_out, {"units": "1", "long_name": "segregation time t f_sl(K)/h"}),
+        "z_hat": ("z_hat", grid.centres, {"units": "1", "long_name": "z/h"}),
+        "ic": ("case", np.array(ics, dtype=str), {"long_name": "initial condition"}),
+    }
+    for name in Parameters.field_names():
+        coords[name] = ("case", np.array([getattr(p, name) for p in params]))
+    return xr.Dataset(
+        data,
+        coords=coords,
+        attrs={"granmix_version": __version__, "nz": nz, "method": "EXTRAP", "rtol": solver.rtol},
+    )
+
+
+# ---------------------------------------------------------------------- exact steady states
+def _logit_batch(a: Array, b: Array, z0: Array, z: Array) -> Array:
+    """Vectorised inverse of G (see :mod:`granmix.steady`): u with G(u) = z0 - z."""
+    c = a + b
+    w = z0[:, None] - z[None, :] if z.ndim == 1 else z0[:, None] - z
+    a2, b2, c2 = a[:, None], b[:, None], c[:, None]
+    u = np.where(w > 0, a2 * w, c2 * w)
+    for _ in range(100):
+        phi = 1.0 / (1.0 + np.exp(-u))
+        g = (
+            -np.logaddexp(0.0, -u) / c2
+            + np.logaddexp(0.0, u) / a2
+            + (b2 / (a2 * c2)) * np.log(c2 - b2 * phi)
+        )
+        du = (g - w) * (c2 - b2 * phi)
+        u = u - du
+        if np.all(np.abs(du) <= 1e-14 * (1.0 + np.abs(u))):
+            break
+    return u
+
+
+def steady_batch(params: Sequence[Parameters], nz: int = 250) -> xr.Dataset:
+    """Exact steady states of many parameter sets (uniform pressure), without time stepping.
+
+    Returns ``Pe``, ``S_inf`` (exact), ``delta_m`` (exact curvature edges, wall rule) and the
+    profile ``phi_s(case, z_hat)`` at the cell centres of an nz grid. R_d = 1 gives the uniform
+    profile, S_inf = 0, delta_m = 1.
+    """
+    from .closures import make_closure
+
+    params = list(params)
+    closures = [make_closure(p) for p in params]
+    ab = np.array([c.peclet_coefficients() for c in closures])
+    a, b = ab[:, 0], ab[:, 1]
+    k = np.array([p.small_fraction for p in params])
+    seg = a > 0
+    aa, bb, kk = np.where(seg, a, 1.0), np.where(seg, b, 0.0), k
+    # mass condition int phi = K by safeguarded Newton on z0: d mass/d z0 = phi(0) - phi(1)
+    lo = np.full(len(params), -200.0) / aa - 5.0
+    hi = np.full(len(params), 200.0) / aa + 5.0
+    z0 = 0.5 + 0.0 * aa
+
+    def mass(z0):
+        u = _logit_batch(aa, bb, z0, np.array([0.0, 1.0]))
+        cc = aa + bb
+        h = np.log(cc[:, None] - bb[:, None] / (1.0 + np.exp(-u))) + np.logaddexp(0.0, u)
+        h /= aa[:, None]
+        return h[:, 0] - h[:, 1], 1.0 / (1.0 + np.exp(-u))
+
+    for _ in range(200):
+        m, phi = mass(z0)
+        err = m - kk
+        lo, hi = np.where(err < 0, z0, lo), np.where(err > 0, z0, hi)
+        slope = np.maximum(phi[:, 0] - phi[:, 1], 1e-300)
+        new = z0 - err / slope
+        new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
+        if np.all(np.abs(new - z0) <= 1e-15 * (1 + np.abs(z0))):
+            z0 = new
+            break
+        z0 = new
+    zc = Grid(nz).centres
+    profile = 1.0 / (1.0 + np.exp(-_logit_batch(aa, bb, z0, zc)))
+    profile[~seg] = k[~seg, None]
+    m, phi = mass(z0)
+    phi0, phi1 = phi[:, 0], phi[:, 1]
+    cc = aa + bb
+    x = bb * (phi0 - phi1) / (cc - bb * phi0)
+    ratio = np.where(np.abs(x) < 1e-12, 1.0, np.log1p(x) / np.where(x == 0, 1.0, x))
+    mixed = (phi0 - phi1) / (cc - bb * phi0) * ratio
+    s_inf = np.where(seg, 1.0 - mixed / (k * (1.0 - k)), 0.0)
+    delta = np.ones(len(params))
+    for i in np.flatnonzero(seg):
+        delta[i] = ExactSteadyState(a[i], b[i], k[i], float(z0[i])).mixing_layer()[2]
+    pe = np.array([c.Pe for c in closures])
+    return xr.Dataset(
+        {
+            "Pe": ("case", pe, {"units": "1", "long_name": "Peclet number at phi_s = K"}),
+            "S_inf": ("case", s_inf, {"units": "1", "long_name": "exact steady S"}),
+            "delta_m": ("case", delta, {"units": "1", "long_name": "exact mixing-layer thickness"}),
+            "phi_s": (
+                ("case", "z_hat"),
+                profile,
+                {"units": "1", "long_name": "exact steady phi_s"},
+            ),
+        },
+        coords={
+            "z_hat": ("z_hat", zc, {"units": "1"}),
+            **{
+                name: ("case", np.array([getattr(p, name) for p in params]))
+                for name in Parameters.field_names()
+            },
+        },
+        attrs={"granmix_version": __version__},
+    )

@@ -111,7 +111,9 @@ class Closure(ABC):
         """(a, b) with Pe(phi) = a + b (1 - phi) at uniform pressure (the exact steady state)."""
         pe0 = float(self.peclet(np.array([1.0]))[0])
         pe1 = float(self.peclet(np.array([0.0]))[0])
-        return pe0, pe1 - pe0
+        b = pe1 - pe0
+        # a b of round-off size (E = 0) would make the exact state's polynomials ill-posed
+        return pe0, 0.0 if abs(b) <= 1e-12 * abs(pe0) else b
 
     def pe_max(self, nz: int = 0) -> float:
         """Largest local Peclet number over phi in [0, 1] and the layer (sets the cell Peclet)."""
@@ -156,6 +158,13 @@ class Trewhela2021(Closure):
         dbar, ddbar = self._dbar(phi)
         gd = p.A * self.shear_rate(z_hat)
         return gd * dbar**2, 2.0 * gd * dbar * ddbar
+
+    def peclet_coefficients(self) -> tuple[float, float]:
+        # eq. (Peclet) at uniform pressure: Pe = P0 [(R_d-1) + E (R_d-1)^2 (1-phi)]; a test holds
+        # this equal to the ratio h f_sl / D_sl of the general path
+        p = self.params
+        p0, r1 = peclet_prefactor(p), p.size_ratio - 1.0
+        return p0 * r1, p0 * p.E * r1**2
 
     def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float] | None:
         p = self.params
@@ -202,6 +211,10 @@ class ConstantClosure(Trewhela2021):
         k = np.full(shape, self.params.small_fraction)
         d, _ = super().diffusivity(k, np.broadcast_to(z_hat, shape))
         return d, np.zeros(shape)
+
+    def peclet_coefficients(self) -> tuple[float, float]:
+        a, b = super().peclet_coefficients()
+        return a + b * (1.0 - self.params.small_fraction), 0.0
 
     def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float] | None:
         z = np.asarray(z_hat, dtype=float)

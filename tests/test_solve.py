@@ -18,12 +18,17 @@ from granmix import (
 MATRIX = [(r, ic) for r in (1.0, 1.1, 2.0, 3.2, 5.0) for ic in ("stable", "unstable", "mixed")]
 
 
+@pytest.mark.parametrize("method", ["EXTRAP", "BDF"])
 @pytest.mark.parametrize("size_ratio, ic", MATRIX)
-def test_mass_and_bounds_on_every_step(size_ratio, ic):
+def test_mass_and_bounds_on_every_step(size_ratio, ic, method):
     model = SegregationModel(Parameters(size_ratio=size_ratio), Grid(250))
     phi0 = initial_profile(ic, model.grid, 0.5)
     tr = integrate(
-        model, phi0, Solver(), None, lambda t, y, d: (y.min(), y.max(), np.mean(y) - 0.5)
+        model,
+        phi0,
+        Solver(method=method),
+        None,
+        lambda t, y, d: (y.min(), y.max(), np.mean(y) - 0.5),
     )
     assert tr.status == "steady", tr.message
     lo, hi, drift = tr.observed.T

@@ -24,7 +24,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["integrate_one", "integrate_batch", "rhs_compiled", "STATUS"]
+__all__ = ["integrate_one", "integrate_batch", "rhs_compiled", "jacobian_compiled", "STATUS"]
 
 #: status codes of the kernels
 STATUS = {
@@ -400,3 +400,23 @@ def rhs_compiled(phi, form):
     a_s, a_d, chi, w0, w1 = form
     _rhs(np.ascontiguousarray(phi, dtype=np.float64), a_s, a_d, chi, w0, w1, 1.0 / phi.size, out)
     return out
+
+
+def jacobian_compiled(phi, form):
+    """The compiled tridiagonal Jacobian bands (lower, main, upper), for tests."""
+    n = phi.size
+    lower, main, upper = np.empty(n - 1), np.empty(n), np.empty(n - 1)
+    a_s, a_d, chi, w0, w1 = form
+    _jacobian(
+        np.ascontiguousarray(phi, dtype=np.float64),
+        a_s,
+        a_d,
+        chi,
+        w0,
+        w1,
+        1.0 / n,
+        lower,
+        main,
+        upper,
+    )
+    return lower, main, upper

@@ -1,4 +1,5 @@
-"""One R_d = 2 run to steady state at nz = 250: the default implicit integrator vs the paper's RK45.
+"""One R_d = 2 run to steady state at nz = 250: EXTRAP (default) and scipy BDF/Radau vs the paper's
+RK45.
 
 Run by hand:  python benchmarks/bench_single_run.py [--ic stable|unstable] [--repeat N]
 
@@ -35,7 +36,9 @@ def main() -> None:
     print(f"granmix {gm.__version__}, Python {platform.python_version()}, {platform.machine()}")
     print(f"R_d = {args.size_ratio:g}, ic = {args.ic}, nz = 250, to steady state (steady_tol 1e-8)")
     rows = {}
-    for method, repeat in (("BDF", args.repeat), ("Radau", 1), ("RK45", 1)):
+    gm.simulate(p, ic=args.ic, method="EXTRAP")  # compile outside the timing
+    for method, repeat in (("EXTRAP", args.repeat), ("BDF", args.repeat), ("Radau", 1),
+                           ("RK45", 1)):
         wall, run = timed(lambda m=method: gm.simulate(p, ic=args.ic, method=m), repeat)
         rows[method] = (wall, run)
         tr = run.trajectory
@@ -44,7 +47,7 @@ def main() -> None:
             f"S_inf {run.S_inf:.10f}  tau_m_hat {run.tau_m_hat:.6f}  t_hat_end {run.t_hat[-1]:.2f}"
         )
     base = rows["RK45"][0]
-    for method in ("BDF", "Radau"):
+    for method in ("EXTRAP", "BDF", "Radau"):
         wall, run = rows[method]
         ref = rows["RK45"][1]
         print(

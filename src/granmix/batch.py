@@ -119,12 +119,13 @@ def simulate_batch(
                 continue
             k = res["n_steps"][j] + 1
             t_rec, s_rec, ds_rec = res["t"][j, :k], res["S"][j, :k], res["dS"][j, :k]
+            dds_rec = res["d2S"][j, :k]
             scale = per[j] if per[j] > 0 else 1.0  # t_hat per t_D (t_D itself when R_d = 1)
-            S[i] = hermite_eval(t_rec * scale, s_rec, ds_rec / scale, t_out)
+            S[i] = hermite_eval(t_rec * scale, s_rec, ds_rec / scale, t_out, dds_rec / scale**2)
             final[i] = res["y"][j]
             out["S_inf"][i] = s_rec[-1]
             out["delta_m"][i] = mixing_layer(final[i])[2]
-            tau = tau_max_mixing(t_rec, s_rec, ds_rec, ics[i], s_rec[-1])
+            tau = tau_max_mixing(t_rec, s_rec, ds_rec, ics[i], s_rec[-1], d2S_dt2=dds_rec)
             out["tau_m_diff"][i], out["tau_m_hat"][i] = tau, tau * per[j]
             out["t_steady_diff"][i] = t_rec[-1]
     units = {

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from .model import SegregationModel
 
@@ -124,51 +124,67 @@ def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, 
     return z1, z2, z2 - z1
 
 
-def hermite(t0: float, t1: float, y0: float, y1: float, d0: float, d1: float):
-    """Cubic Hermite interpolant on [t0, t1] from values and slopes; returns a callable."""
-    return lambda t: hermite_eval([t0, t1], [y0, y1], [d0, d1], t)
+def hermite(
+    t0: float,
+    t1: float,
+    y0: float,
+    y1: float,
+    d0: float,
+    d1: float,
+    dd0: float | None = None,
+    dd1: float | None = None,
+):
+    """Hermite interpolant on [t0, t1] (cubic, or quintic with second derivatives)."""
+    dd = None if dd0 is None else [dd0, dd1]
+    return lambda t: hermite_eval([t0, t1], [y0, y1], [d0, d1], t, dd)
 
 
-def hermite_eval(t_nodes: ArrayLike, y: ArrayLike, dy: ArrayLike, t: ArrayLike) -> Array:
-    """Piecewise cubic Hermite interpolant through (t_nodes, y, dy), evaluated at ``t``.
+def hermite_eval(
+    t_nodes: ArrayLike, y: ArrayLike, dy: ArrayLike, t: ArrayLike, ddy: ArrayLike | None = None
+) -> Array:
+    """Piecewise Hermite interpolant through (t_nodes, y, dy[, ddy]), evaluated at ``t``.
 
-    Beyond the last node the value is held at the last y (used for records that end at steady
-    state); before the first node, the first y.
+    Cubic from values and first derivatives; quintic (6th-order accurate) when the second
+    derivatives ``ddy`` are given too. Beyond the last node the value is held at the last y
+    (used for records that end at steady state); before the first node, the first y.
     """
     tn, y, dy = (np.asarray(a, dtype=float) for a in (t_nodes, y, dy))
     t = np.asarray(t, dtype=float)
     k = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, tn.size - 2)
     h = tn[k + 1] - tn[k]
     s = np.clip((t - tn[k]) / h, 0.0, 1.0)
-    h00 = (1 + 2 * s) * (1 - s) ** 2
-    h10 = s * (1 - s) ** 2
-    h01 = s**2 * (3 - 2 * s)
-    h11 = s**2 * (s - 1)
-    out = h00 * y[k] + h10 * h * dy[k] + h01 * y[k + 1] + h11 * h * dy[k + 1]
+    if ddy is None:
+        h00 = (1 + 2 * s) * (1 - s) ** 2
+        h10 = s * (1 - s) ** 2
+        h01 = s**2 * (3 - 2 * s)
+        h11 = s**2 * (s - 1)
+        out = h00 * y[k] + h10 * h * dy[k] + h01 * y[k + 1] + h11 * h * dy[k + 1]
+    else:
+        dd = np.asarray(ddy, dtype=float)
+        s2, s3 = s * s, s * s * s
+        s4, s5 = s3 * s, s3 * s * s
+        out = (
+            (1 - 10 * s3 + 15 * s4 - 6 * s5) * y[k]
+            + (s - 6 * s3 + 8 * s4 - 3 * s5) * h * dy[k]
+            + 0.5 * (s2 - 3 * s3 + 3 * s4 - s5) * h * h * dd[k]
+            + (10 * s3 - 15 * s4 + 6 * s5) * y[k + 1]
+            + (-4 * s3 + 7 * s4 - 3 * s5) * h * dy[k + 1]
+            + 0.5 * (s3 - 2 * s4 + s5) * h * h * dd[k + 1]
+        )
     out = np.where(t >= tn[-1], y[-1], out)
     return np.where(t <= tn[0], y[0], out)
 
 
-def _cubic_min(t0: float, t1: float, y0: float, y1: float, d0: float, d1: float):
-    """(t, value) of the minimum of the Hermite cubic on [t0, t1]."""
-    f = hermite(t0, t1, y0, y1, d0, d1)
-    h = t1 - t0
-    # derivative of the cubic in s is a quadratic: a s^2 + b s + c
-    a = 6 * y0 + 3 * h * d0 - 6 * y1 + 3 * h * d1
-    b = -6 * y0 - 4 * h * d0 + 6 * y1 - 2 * h * d1
-    c = h * d0
-    cands = [0.0, 1.0]
-    if abs(a) > 1e-300:
-        disc = b * b - 4 * a * c
-        if disc >= 0:
-            r = np.sqrt(disc)
-            cands += [(-b + r) / (2 * a), (-b - r) / (2 * a)]
-    elif abs(b) > 1e-300:
-        cands.append(-c / b)
-    ts = [t0 + s * h for s in cands if 0.0 <= s <= 1.0]
-    vals = [float(f(t)) for t in ts]
-    k = int(np.argmin(vals))
-    return ts[k], vals[k]
+def _interval_min(f, t0: float, t1: float) -> tuple[float, float]:
+    """(t, value) of the minimum of the smooth interpolant f on [t0, t1]."""
+    res = minimize_scalar(
+        lambda x: float(f(x)),
+        bounds=(t0, t1),
+        method="bounded",
+        options={"xatol": 1e-14 * max(abs(t1), 1e-300) + 1e-300},
+    )
+    cands = [(t0, float(f(t0))), (t1, float(f(t1))), (float(res.x), float(res.fun))]
+    return min(cands, key=lambda c: c[1])
 
 
 def tau_max_mixing(
@@ -178,11 +194,13 @@ def tau_max_mixing(
     ic: str,
     S_inf: float | None = None,
     fraction: float = 0.99,
+    d2S_dt2: ArrayLike | None = None,
 ) -> float:
     """Time to maximum mixing tau_m (Section 5), on the record of S and dS/dt at step ends.
 
-    Between records S is the cubic Hermite interpolant of (S, dS/dt), a 4th-order dense output
-    (dS/dt comes from the exact variance budget, not from differencing).
+    Between records S is the Hermite interpolant of (S, dS/dt) — cubic, or quintic when the
+    second derivative ``d2S_dt2`` is recorded too (the compiled engine records it) — a dense
+    output built from exact rates (the variance budget), not from differencing.
 
     - ``ic="unstable"``: the time of the minimum of S (maximum of M). NaN if the minimum is not
       a transient one (it lies at the end of the record: S decreases all the way to steady state).
@@ -191,6 +209,13 @@ def tau_max_mixing(
     - ``ic="mixed"``: NaN (a mixed start is most mixed at t = 0).
     """
     t, S, dS = (np.asarray(x, dtype=float) for x in (t, S, dS_dt))
+    dd = None if d2S_dt2 is None else np.asarray(d2S_dt2, dtype=float)
+
+    def piece(lo: int):
+        if dd is None:
+            return hermite(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1])
+        return hermite(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1], dd[lo], dd[lo + 1])
+
     if ic == "unstable":
         k = int(np.argmin(S))
         if k == S.size - 1:
@@ -198,7 +223,7 @@ def tau_max_mixing(
         best = (t[k], S[k])
         for lo in (k - 1, k):
             if 0 <= lo and lo + 1 < S.size:
-                cand = _cubic_min(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1])
+                cand = _interval_min(piece(lo), t[lo], t[lo + 1])
                 if cand[1] < best[1]:
                     best = cand
         return float(best[0])
@@ -212,6 +237,6 @@ def tau_max_mixing(
         k = int(hit[0])
         if k == 0:
             return float(t[0])
-        f = hermite(t[k - 1], t[k], S[k - 1], S[k], dS[k - 1], dS[k])
+        f = piece(k - 1)
         return float(brentq(lambda x: float(f(x)) - target, t[k - 1], t[k], xtol=1e-14))
     return float("nan")

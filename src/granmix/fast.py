@@ -5,7 +5,7 @@ substep sequence n_j = 1, 2, ..., k, takes n_j linearly implicit Euler substeps 
 
 .. math::  (I - h J)\,\Delta = h\,F(y_i), \qquad y_{i+1} = y_i + \Delta,
 
-then extrapolates the k results (Aitken–Neville in h, since the method's error expands in powers
+then extrapolates the k = 5 results (Aitken–Neville in h, since the method's error expands in powers
 of h) to order k; the difference between the last two extrapolants is the error estimate that
 drives the step size. Every substep conserves mass exactly (J has zero column sums because the
 fluxes telescope), and the tridiagonal systems are M-matrices under the model's cell-Peclet
@@ -14,8 +14,9 @@ guard, so the Thomas algorithm needs no pivoting.
 The right-hand side and Jacobian here are the same finite-volume formulas as
 :class:`~granmix.model.SegregationModel` (a test holds them equal to round-off), written for
 closures of the form f = F(z) (1 - chi phi)^2 [w0 + w1 (1 - phi)], D = D(z) (1 - chi phi)^2,
-which covers both registry closures (``Closure.fast_form``). Compiled with numba; cases of a batch
-run in parallel threads.
+which covers both registry closures (``Closure.fast_form``). Compiled with numba (numpy error
+model: every division is guarded here; fused multiply-add allowed); cases of a batch run in
+parallel threads.
 """
 
 from __future__ import annotations
@@ -35,10 +36,10 @@ STATUS = {
     4: "non_finite",
     5: "no_steady",
 }
-_K = 4  # extrapolation order (substep sequence 1, 2, 3, 4: 10 solves per step)
+_K = 5  # extrapolation order (substep sequence 1..5: 15 solves per step)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _rhs(phi, a_s, a_d, chi, w0, w1, dz, out):
     n = phi.size
     inv = 1.0 / dz
@@ -55,7 +56,7 @@ def _rhs(phi, a_s, a_d, chi, w0, w1, dz, out):
     out[n - 1] = -prev * inv
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _jacobian(phi, a_s, a_d, chi, w0, w1, dz, lower, main, upper):
     n = phi.size
     for i in range(n):
@@ -78,7 +79,7 @@ def _jacobian(phi, a_s, a_d, chi, w0, w1, dz, lower, main, upper):
         lower[i] = -ql / dz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _factor(h, lower, main, upper, cp, dinv):
     """LU of I - h J (Thomas); returns False if a pivot is not positive and finite."""
     n = main.size
@@ -94,7 +95,7 @@ def _factor(h, lower, main, upper, cp, dinv):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _solve(h, lower, cp, dinv, rhs, x):
     n = rhs.size
     x[0] = rhs[0] * dinv[0]
@@ -104,8 +105,9 @@ def _solve(h, lower, cp, dinv, rhs, x):
         x[i] -= cp[i] * x[i + 1]
 
 
-@njit(cache=True)
-def _seg(y, f, k_mean, sigma2):
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _seg(y, f, k_mean, sigma2, lower, main, upper):
+    """S, dS/dt and d2S/dt2 (with the Jacobian J at y: dF/dt = J F), mean being conserved."""
     n = y.size
     mean = 0.0
     for i in range(n):
@@ -113,13 +115,20 @@ def _seg(y, f, k_mean, sigma2):
     mean /= n
     var = 0.0
     ds = 0.0
+    dds = 0.0
     for i in range(n):
+        jf = main[i] * f[i]
+        if i > 0:
+            jf += lower[i - 1] * f[i - 1]
+        if i < n - 1:
+            jf += upper[i] * f[i + 1]
         var += (y[i] - mean) ** 2
         ds += (y[i] - mean) * f[i]
-    return var / n / sigma2, 2.0 * ds / n / sigma2
+        dds += f[i] * f[i] + (y[i] - mean) * jf
+    return var / n / sigma2, 2.0 * ds / n / sigma2, 2.0 * dds / n / sigma2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _integrate(
     phi0,
     a_s,
@@ -155,8 +164,9 @@ def _integrate(
     table = np.empty((_K, n))
     row = np.empty((_K, n))
     yj, fj, dx, ynew, fnew = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    s0, d0 = _seg(y, f, k_mean, sigma2)
-    t_rec[0], s_rec[0], ds_rec[0] = 0.0, s0, d0
+    _jacobian(y, a_s, a_d, chi, w0, w1, dz, lower, main, upper)
+    s0, d0, dd0 = _seg(y, f, k_mean, sigma2, lower, main, upper)
+    t_rec[0], s_rec[0], ds_rec[0, 0], ds_rec[0, 1] = 0.0, s0, d0, dd0
     if store_states:
         y_rec[0], f_rec[0] = y, f
     t, H = 0.0, 1e-7
@@ -167,7 +177,7 @@ def _integrate(
             return 2, n_steps, n_rhs, t, y
         if t_end > 0.0 and t + H > t_end:
             H = t_end - t
-        _jacobian(y, a_s, a_d, chi, w0, w1, dz, lower, main, upper)
+        # the Jacobian at y is current: computed at t = 0 and after every accepted step
         ok = True
         for j in range(_K):
             nj = j + 1
@@ -227,8 +237,10 @@ def _integrate(
         n_steps += 1
         y[:] = ynew
         f[:] = fnew
-        s1, d1 = _seg(y, f, k_mean, sigma2)
-        t_rec[n_steps], s_rec[n_steps], ds_rec[n_steps] = t, s1, d1
+        _jacobian(y, a_s, a_d, chi, w0, w1, dz, lower, main, upper)
+        s1, d1, dd1 = _seg(y, f, k_mean, sigma2, lower, main, upper)
+        t_rec[n_steps], s_rec[n_steps] = t, s1
+        ds_rec[n_steps, 0], ds_rec[n_steps, 1] = d1, dd1
         if store_states:
             y_rec[n_steps], f_rec[n_steps] = y, f
         if t_end <= 0.0 and rate < steady_tol:
@@ -248,7 +260,7 @@ def integrate_one(phi0, form, k_mean, t_end, t_max, rtol, atol, steady_tol, rate
     """
     n = phi0.size
     cap = int(max_steps) + 2
-    t_rec, s_rec, ds_rec = np.empty(cap), np.empty(cap), np.empty(cap)
+    t_rec, s_rec, ds_rec = np.empty(cap), np.empty(cap), np.empty((cap, 2))
     y_rec, f_rec = np.empty((cap, n)), np.empty((cap, n))
     a_s, a_d, chi, w0, w1 = form
     status, n_steps, n_rhs, t, y = _integrate(
@@ -280,13 +292,14 @@ def integrate_one(phi0, form, k_mean, t_end, t_max, rtol, atol, steady_tol, rate
         "n_rhs": int(n_rhs),
         "t": t_rec[:m].copy(),
         "S": s_rec[:m].copy(),
-        "dS": ds_rec[:m].copy(),
+        "dS": ds_rec[:m, 0].copy(),
+        "d2S": ds_rec[:m, 1].copy(),
         "y": y_rec[:m].copy(),
         "f": f_rec[:m].copy(),
     }
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract"})
 def _batch(
     phi0,
     a_s,
@@ -349,7 +362,8 @@ def integrate_batch(
     """
     nc, n = phi0.shape
     cap = int(max_steps) + 2
-    t_rec, s_rec, ds_rec = (np.full((nc, cap), np.nan) for _ in range(3))
+    t_rec, s_rec = np.full((nc, cap), np.nan), np.full((nc, cap), np.nan)
+    ds_rec = np.full((nc, cap, 2), np.nan)
     status = np.empty(nc, dtype=np.int64)
     n_steps = np.empty(nc, dtype=np.int64)
     n_rhs = np.empty(nc, dtype=np.int64)
@@ -389,7 +403,8 @@ def integrate_batch(
         "n_rhs": n_rhs,
         "t": t_rec,
         "S": s_rec,
-        "dS": ds_rec,
+        "dS": ds_rec[:, :, 0],
+        "d2S": ds_rec[:, :, 1],
         "y": y_final,
     }
 

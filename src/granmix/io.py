@@ -10,6 +10,7 @@ as attributes.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -99,6 +100,13 @@ def run_to_dataset(run: Run) -> xr.Dataset:
         "s-1",
         "exact dS/dt at the end of each solver step (with S_step: a cubic Hermite dense output)",
     )
+    if tr.d2S_steps is not None:
+        data["d2S_dt2_step"] = _var(
+            "step",
+            tr.d2S_steps / sec**2,
+            "s-2",
+            "exact d2S/dt2 at the end of each solver step (quintic Hermite dense output)",
+        )
     attrs = {
         "title": "granmix run",
         "granmix_version": __version__,
@@ -131,6 +139,16 @@ def run_to_dataset(run: Run) -> xr.Dataset:
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
+def _local_io():
+    """Plain local file I/O even while a dask.distributed client is active: otherwise xarray
+    takes a *distributed* lock (a round trip to the scheduler) for every file it writes."""
+    try:
+        import dask
+    except ImportError:  # pragma: no cover
+        return contextlib.nullcontext()
+    return dask.config.set(scheduler="synchronous")
+
+
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write ``ds`` to NetCDF-4 atomically: a temporary file in the same folder, then os.replace.
 
@@ -146,7 +164,8 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
             for name, var in ds.data_vars.items()
             if var.ndim >= 1 and var.dtype.kind == "f"
         }
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+        with _local_io():
+            ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -157,5 +176,5 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
 
 def open_dataset(path: str | os.PathLike) -> xr.Dataset:
     """Read a granmix NetCDF file (loaded into memory, file closed)."""
-    with xr.open_dataset(path, engine="netcdf4") as ds:
+    with _local_io(), xr.open_dataset(path, engine="netcdf4") as ds:
         return ds.load()

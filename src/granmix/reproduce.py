@@ -151,8 +151,13 @@ def assemble_study(
             Parameters.from_mapping({k: ds.attrs[k] for k in Parameters.field_names()})
         )
         per_s = ds.attrs["t_hat_per_s"]
+        dd = ds["d2S_dt2_step"].values / per_s**2 if "d2S_dt2_step" in ds else None
         S[i, j] = hermite_eval(
-            ds["t_step"].values * per_s, ds["S_step"].values, ds["dS_dt_step"].values / per_s, t_hat
+            ds["t_step"].values * per_s,
+            ds["S_step"].values,
+            ds["dS_dt_step"].values / per_s,
+            t_hat,
+            dd,
         )
         phi_final[i, j] = ds["phi_s"].values[-1]
         phi_exact[j] = ds["phi_s_exact"].values

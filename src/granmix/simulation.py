@@ -187,7 +187,9 @@ class Run:
         """
         tr = self.trajectory
         s_inf = self.S_inf if self.steady else self.S_inf_exact
-        return tau_max_mixing(tr.t_steps, tr.S_steps, tr.dS_steps, self.ic, s_inf)
+        return tau_max_mixing(
+            tr.t_steps, tr.S_steps, tr.dS_steps, self.ic, s_inf, d2S_dt2=tr.d2S_steps
+        )
 
     @property
     def tau_m(self) -> float:

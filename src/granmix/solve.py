@@ -54,7 +54,7 @@ class Solver:
     Parameters
     ----------
     method
-        ``"EXTRAP"`` (default; granmix's compiled extrapolated linearly implicit Euler, order 4,
+        ``"EXTRAP"`` (default; granmix's compiled extrapolated linearly implicit Euler, order 5,
         analytic Jacobian, :mod:`granmix.fast`), ``"BDF"`` (scipy's variable-order implicit BDF
         with the analytic Jacobian), ``"Radau"`` (scipy, implicit, 5th order) or ``"RK45"``
         (explicit Dormand–Prince, the paper's method: stable steps only,
@@ -121,6 +121,7 @@ class Trajectory:
     n_jac: int
     n_lu: int
     wall_time: float
+    d2S_steps: Array | None = None  #: d2S/dt_D^2 at t_steps (compiled engine; quintic Hermite)
     extra: dict = field(default_factory=dict)
 
     @property
@@ -220,6 +221,7 @@ def _integrate_compiled(
         n_jac=out["n_steps"],
         n_lu=4 * out["n_steps"],
         wall_time=wall,
+        d2S_steps=out["d2S"],
     )
 
 

@@ -127,9 +127,15 @@ def run_case(case: Case) -> xr.Dataset:
     return ds
 
 
-def _run_case_safely(case: Case) -> tuple[str, xr.Dataset | None, str]:
+def _run_case_safely(case: Case, runs: str | None = None) -> tuple[str, xr.Dataset | None, str]:
+    """Run one case; with ``runs`` (a folder all workers share) write its file there atomically
+    and return no dataset, so the client does not serialise the sweep's I/O."""
     try:
-        return "done", run_case(case), ""
+        ds = run_case(case)
+        if runs is not None:
+            write_netcdf(ds, Path(runs) / f"{case.id}.nc")
+            return "done", None, ""
+        return "done", ds, ""
     except Exception as exc:  # a failed case must not stop the sweep
         return "failed", None, f"{type(exc).__name__}: {exc}"
 
@@ -174,15 +180,20 @@ def _write_json_atomic(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
-def _executor(workers: int, scheduler: str | None):
-    """(submit(case) -> future, as_completed(futures), close()) for the chosen executor."""
+def _executor(workers: int, scheduler: str | None, runs: Path):
+    """(submit(case) -> future, as_completed(futures), close()) for the chosen executor.
+
+    Local workers (process pool, LocalCluster) write their own files; the workers of a remote
+    scheduler may not see this folder, so they send their datasets back to the client.
+    """
+    local = str(runs)
     if scheduler is None:
         pool = cf.ProcessPoolExecutor(max_workers=workers)
 
         def close() -> None:
             pool.shutdown(wait=True, cancel_futures=True)
 
-        return (lambda c: pool.submit(_run_case_safely, c)), cf.as_completed, close
+        return (lambda c: pool.submit(_run_case_safely, c, local)), cf.as_completed, close
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover
@@ -206,7 +217,12 @@ def _executor(workers: int, scheduler: str | None):
         if cluster is not None:
             cluster.close()
 
-    return (lambda c: client.submit(_run_case_safely, c, pure=False)), as_completed, close
+    target = local if scheduler == "local" else None
+    return (
+        (lambda c: client.submit(_run_case_safely, c, target, pure=False)),
+        as_completed,
+        close,
+    )
 
 
 def run_sweep(
@@ -262,7 +278,9 @@ def run_sweep(
     def record(case: Case, status: str, ds: xr.Dataset | None, message: str) -> None:
         failed = runs / f"{case.id}.failed.json"
         if status == "done":
-            path = write_netcdf(ds, runs / f"{case.id}.nc")
+            path = runs / f"{case.id}.nc"
+            if ds is not None:
+                write_netcdf(ds, path)
             if failed.exists():
                 failed.unlink()
             outcomes[case.id] = CaseOutcome(case, "done", path)
@@ -282,7 +300,7 @@ def run_sweep(
                 record(c, *_run_case_safely(c))
                 bar.update()
         elif todo:
-            submit, as_completed, close = _executor(workers, scheduler)
+            submit, as_completed, close = _executor(workers, scheduler, runs)
             try:
                 futures = {submit(c): c for c in todo}
                 for fut in as_completed(list(futures)):

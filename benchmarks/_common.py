@@ -14,8 +14,10 @@ def header(title: str) -> None:
     import numba
 
     print(f"== {title}")
-    print(f"granmix {gm.__version__}, Python {platform.python_version()}, {platform.machine()}, "
-          f"numba threads {numba.get_num_threads()}, {time.strftime('%Y-%m-%d')}")
+    print(
+        f"granmix {gm.__version__}, Python {platform.python_version()}, {platform.machine()}, "
+        f"numba threads {numba.get_num_threads()}, {time.strftime('%Y-%m-%d')}"
+    )
 
 
 def paper_study() -> tuple[list[gm.Parameters], list[str]]:

@@ -24,9 +24,13 @@ def cases(n: int, seed: int = 1):
     rng = np.random.default_rng(seed)
     params = [
         gm.Parameters(size_ratio=float(r), small_fraction=float(k), A=float(a), B=float(b))
-        for r, k, a, b in zip(rng.uniform(1.1, 5.0, n), rng.uniform(0.3, 0.7, n),
-                              0.108 * rng.uniform(0.9, 1.1, n), 0.374 * rng.uniform(0.9, 1.1, n),
-                              strict=True)
+        for r, k, a, b in zip(
+            rng.uniform(1.1, 5.0, n),
+            rng.uniform(0.3, 0.7, n),
+            0.108 * rng.uniform(0.9, 1.1, n),
+            0.374 * rng.uniform(0.9, 1.1, n),
+            strict=True,
+        )
     ]
     ics = ["stable" if i % 2 == 0 else "unstable" for i in range(n)]
     return params, ics
@@ -47,9 +51,11 @@ def main() -> None:
         ok = int((ds["status"] == "steady").sum())
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         results.append((n, wall))
-        print(f"{n:6d} runs: {wall:7.2f} s ({1e3 * wall / n:.2f} ms/run), {ok} steady, "
-              f"{int(ds['n_steps'].sum())} steps, peak RSS so far {peak:.0f} MiB, "
-              f"S shape {ds['S'].shape}")
+        print(
+            f"{n:6d} runs: {wall:7.2f} s ({1e3 * wall / n:.2f} ms/run), {ok} steady, "
+            f"{int(ds['n_steps'].sum())} steps, peak RSS so far {peak:.0f} MiB, "
+            f"S shape {ds['S'].shape}"
+        )
     if len(results) > 1:
         (n0, w0), (n1, w1) = results[0], results[-1]
         print(f"cost ratio {n1}/{n0} runs: {w1 / w0:.2f} (linear: {n1 / n0:.2f})")

@@ -34,8 +34,7 @@ def main() -> None:
     phi0 = gm.initial_profile("stable", model.grid)
     steady = gm.simulate(p, ic="stable")
     t_end = float(steady.t_diff[-1])
-    ref = gm.simulate(p, ic="stable", t_end=steady.t[-1],
-                      solver=gm.Solver(rtol=1e-11, atol=1e-14))
+    ref = gm.simulate(p, ic="stable", t_end=steady.t[-1], solver=gm.Solver(rtol=1e-11, atol=1e-14))
 
     class Segregation(pde.PDEBase):
         def evolution_rate(self, state, t=0):
@@ -45,23 +44,39 @@ def main() -> None:
     eq = Segregation()
     rows = []
     for label, kwargs in (
-        ("py-pde explicit adaptive (RK)", {"solver": "explicit", "adaptive": True,
-                                           "tolerance": 1e-6, "dt": 1e-7}),
-        ("py-pde scipy (solve_ivp BDF)", {"solver": "scipy", "method": "BDF", "rtol": 1e-6,
-                                         "atol": 1e-9}),
+        (
+            "py-pde explicit adaptive (RK)",
+            {"solver": "explicit", "adaptive": True, "tolerance": 1e-6, "dt": 1e-7},
+        ),
+        (
+            "py-pde scipy (solve_ivp BDF)",
+            {"solver": "scipy", "method": "BDF", "rtol": 1e-6, "atol": 1e-9},
+        ),
     ):
         field = pde.ScalarField(grid, phi0.copy())
         t0 = time.perf_counter()
         out = eq.solve(field, t_range=t_end, tracker=None, **kwargs)
         wall = time.perf_counter() - t0
         phi = out.data
-        rows.append((label, wall, abs(gm.degree_of_segregation(phi) - ref.S[-1]),
-                     np.abs(phi - ref.phi_final).max()))
+        rows.append(
+            (
+                label,
+                wall,
+                abs(gm.degree_of_segregation(phi) - ref.S[-1]),
+                np.abs(phi - ref.phi_final).max(),
+            )
+        )
     t0 = time.perf_counter()
     run = gm.simulate(p, ic="stable", t_end=steady.t[-1])
     wall = time.perf_counter() - t0
-    rows.append(("granmix EXTRAP", wall, abs(run.S[-1] - ref.S[-1]),
-                 np.abs(run.phi_final - ref.phi_final).max()))
+    rows.append(
+        (
+            "granmix EXTRAP",
+            wall,
+            abs(run.S[-1] - ref.S[-1]),
+            np.abs(run.phi_final - ref.phi_final).max(),
+        )
+    )
     print(f"to t_D = {t_end:.4f} (steady state)")
     print(f"{'method':34s} {'wall s':>9s} {'|dS|':>10s} {'max|dphi|':>10s}")
     for label, w, ds, dphi in rows:

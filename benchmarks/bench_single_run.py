@@ -37,8 +37,12 @@ def main() -> None:
     print(f"R_d = {args.size_ratio:g}, ic = {args.ic}, nz = 250, to steady state (steady_tol 1e-8)")
     rows = {}
     gm.simulate(p, ic=args.ic, method="EXTRAP")  # compile outside the timing
-    for method, repeat in (("EXTRAP", args.repeat), ("BDF", args.repeat), ("Radau", 1),
-                           ("RK45", 1)):
+    for method, repeat in (
+        ("EXTRAP", args.repeat),
+        ("BDF", args.repeat),
+        ("Radau", 1),
+        ("RK45", 1),
+    ):
         wall, run = timed(lambda m=method: gm.simulate(p, ic=args.ic, method=m), repeat)
         rows[method] = (wall, run)
         tr = run.trajectory

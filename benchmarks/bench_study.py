@@ -53,10 +53,13 @@ def main() -> None:
         return [r.S_inf for r in runs], [r.tau_m_hat for r in runs]
 
     best, med, (s_inf, tau) = best_of(run_bdf, 1)
-    rows.append(("scipy BDF, analytic Jacobian, rtol 1e-6, serial", best, med,
-                 *errors(s_inf, tau, ref)))
-    print(f"{'method':48s} {'best s':>8s} {'median s':>9s} {'max|dS_inf|':>12s} "
-          f"{'max rel dtau_m':>15s}")
+    rows.append(
+        ("scipy BDF, analytic Jacobian, rtol 1e-6, serial", best, med, *errors(s_inf, tau, ref))
+    )
+    print(
+        f"{'method':48s} {'best s':>8s} {'median s':>9s} {'max|dS_inf|':>12s} "
+        f"{'max rel dtau_m':>15s}"
+    )
     for label, b, m, se, te in rows:
         print(f"{label:48s} {b:8.3f} {m:9.3f} {se:12.2e} {te:15.2e}")
     t_bdf = rows[3][1]
@@ -69,8 +72,10 @@ def main() -> None:
         for i in picks:
             b, _, run = best_of(lambda i=i: gm.simulate(params[i], ic=ics[i], solver=rk), 1)
             total += b
-            print(f"RK45 R_d = {params[i].size_ratio:g} {ics[i]}: {b:.2f} s, "
-                  f"{run.trajectory.n_steps} steps")
+            print(
+                f"RK45 R_d = {params[i].size_ratio:g} {ics[i]}: {b:.2f} s, "
+                f"{run.trajectory.n_steps} steps"
+            )
         est = total / len(picks) * len(params)
         print(f"RK45 over 62 runs, EXTRAPOLATED from {len(picks)} timed cases: {est:.0f} s")
         print(f"RK45 (extrapolated) / EXTRAP batch 2 threads: {est / rows[0][1]:.0f}x")

@@ -2,10 +2,11 @@
 
 Run by hand:  python benchmarks/profile_step.py
 
-One step = 1 Jacobian, 4 tridiagonal factorisations (h = H, H/2, H/3, H/4), 10 back-
-substitutions, 9 right-hand sides inside the substeps + 1 at the new state, the extrapolation
-table and the error norm. The script times each kernel in a compiled loop, adds up the floor,
-and compares it with the measured cost per step of a real run.
+One step of order k (granmix.fast._K) = 1 Jacobian (at the new state), the k tridiagonal
+factorisations (h = H/1 ... H/k, computed together), k(k+1)/2 back-substitutions, k(k-1)/2
+right-hand sides inside the substeps + 1 at the new state, the extrapolation table and the error
+norm. The script times each kernel in a compiled loop, adds up the floor, and compares it with
+the measured cost per step of a real run.
 """
 
 from __future__ import annotations
@@ -36,10 +37,10 @@ def _loop_jac(phi, a_s, a_d, chi, w0, w1, dz, lo, ma, up, n):
 
 
 @njit(cache=False)
-def _loop_factor(h, lo, ma, up, cp, dinv, n):
+def _loop_factor(h, lo, ma, up, cps, dinvs, n):
     for _ in range(n):
-        fast._factor(h, lo, ma, up, cp, dinv)
-        ma[0] += 1e-300 * dinv[-1]
+        fast._factor_all(h, lo, ma, up, cps, dinvs)
+        ma[0] += 1e-300 * dinvs[0, -1]
 
 
 @njit(cache=False)
@@ -63,19 +64,32 @@ def main() -> None:
     n = model.grid.nz
     phi = gm.theory.logistic_profile(model.grid.centres, 15.0)
     out = np.empty(n)
-    lo, ma, up, cp, dinv = (np.empty(n - 1), np.empty(n), np.empty(n - 1), np.empty(n - 1),
-                            np.empty(n))
+    lo, ma, up, cp, dinv = (
+        np.empty(n - 1),
+        np.empty(n),
+        np.empty(n - 1),
+        np.empty(n - 1),
+        np.empty(n),
+    )
     dz = 1.0 / n
     t_rhs = per_call(_loop_rhs, phi, a_s, a_d, chi, w0, w1, dz, out)
     t_jac = per_call(_loop_jac, phi, a_s, a_d, chi, w0, w1, dz, lo, ma, up)
-    t_fac = per_call(_loop_factor, 1e-3, lo, ma, up, cp, dinv)
+    k = fast._K
+    cps, dinvs = np.empty((k, n - 1)), np.empty((k, n))
+    t_fac = per_call(_loop_factor, 1e-3, lo, ma, up, cps, dinvs)
     t_sol = per_call(_loop_solve, 1e-3, lo, cp, dinv, out, np.empty(n))
-    floor = 10 * t_rhs + t_jac + 4 * t_fac + 10 * t_sol
-    print(f"rhs {1e6 * t_rhs:.2f} us, jacobian {1e6 * t_jac:.2f} us, factor {1e6 * t_fac:.2f} us, "
-          f"solve {1e6 * t_sol:.2f} us")
-    print(f"floor per step (10 rhs + 1 jac + 4 factor + 10 solve): {1e6 * floor:.1f} us  "
-          f"[rhs {100 * 10 * t_rhs / floor:.0f} %, jac {100 * t_jac / floor:.0f} %, factor "
-          f"{100 * 4 * t_fac / floor:.0f} %, solve {100 * 10 * t_sol / floor:.0f} %]")
+    n_rhs, n_sol = k * (k - 1) // 2 + 1, k * (k + 1) // 2
+    floor = n_rhs * t_rhs + t_jac + t_fac + n_sol * t_sol
+    print(
+        f"order k = {k}: rhs {1e6 * t_rhs:.2f} us, jacobian {1e6 * t_jac:.2f} us, "
+        f"{k} factorisations together {1e6 * t_fac:.2f} us, solve {1e6 * t_sol:.2f} us"
+    )
+    print(
+        f"floor per step ({n_rhs} rhs + 1 jac + factorisations + {n_sol} solves): "
+        f"{1e6 * floor:.1f} us  [rhs {100 * n_rhs * t_rhs / floor:.0f} %, jac "
+        f"{100 * t_jac / floor:.0f} %, factor {100 * t_fac / floor:.0f} %, solve "
+        f"{100 * n_sol * t_sol / floor:.0f} %]"
+    )
     phi0 = gm.initial_profile("stable", model.grid)
     form = model.fast_form()
     args = (phi0, form, 0.5, 0.0, 1e3, 1e-6, 1e-9, 1e-8, 1 / model.t_hat_per_t_diff, 100000)
@@ -86,9 +100,11 @@ def main() -> None:
         res = fast.integrate_one(*args)
     per_run = (time.perf_counter() - t0) / reps
     per_step = per_run / res["n_steps"]
-    print(f"measured: {1e3 * per_run:.2f} ms per run, {res['n_steps']} steps, "
-          f"{1e6 * per_step:.1f} us per step (incl. rejected steps, table, error norm, "
-          f"storing states): {per_step / floor:.2f} x the floor")
+    print(
+        f"measured: {1e3 * per_run:.2f} ms per run, {res['n_steps']} steps, "
+        f"{1e6 * per_step:.1f} us per step (incl. rejected steps, table, error norm, "
+        f"storing states): {per_step / floor:.2f} x the floor"
+    )
 
 
 if __name__ == "__main__":

@@ -96,6 +96,27 @@ def _factor(h, lower, main, upper, cp, dinv):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _factor_all(H, lower, main, upper, cps, dinvs):
+    """LU of I - (H/n_j) J for all n_j = 1..k at once: the k recurrences are independent, so
+    their divisions pipeline instead of waiting on each other. False if a pivot is not positive."""
+    n = main.size
+    k = dinvs.shape[0]
+    for i in range(n):
+        for j in range(k):
+            h = H / (j + 1)
+            piv = 1.0 - h * main[i]
+            if i > 0:
+                piv += h * lower[i - 1] * cps[j, i - 1]
+            if not (piv > 0.0) or not np.isfinite(piv):
+                return False
+            d = 1.0 / piv
+            dinvs[j, i] = d
+            if i < n - 1:
+                cps[j, i] = -h * upper[i] * d
+    return True
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _solve(h, lower, cp, dinv, rhs, x):
     n = rhs.size
     x[0] = rhs[0] * dinv[0]
@@ -160,7 +181,7 @@ def _integrate(
     _rhs(y, a_s, a_d, chi, w0, w1, dz, f)
     n_rhs = 1
     lower, main, upper = np.empty(n - 1), np.empty(n), np.empty(n - 1)
-    cp, dinv = np.empty(n - 1), np.empty(n)
+    cps, dinvs = np.empty((_K, n - 1)), np.empty((_K, n))
     table = np.empty((_K, n))
     row = np.empty((_K, n))
     yj, fj, dx, ynew, fnew = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
@@ -178,13 +199,11 @@ def _integrate(
         if t_end > 0.0 and t + H > t_end:
             H = t_end - t
         # the Jacobian at y is current: computed at t = 0 and after every accepted step
-        ok = True
-        for j in range(_K):
+        ok = _factor_all(H, lower, main, upper, cps, dinvs)
+        for j in range(_K if ok else 0):
             nj = j + 1
             h = H / nj
-            if not _factor(h, lower, main, upper, cp, dinv):
-                ok = False
-                break
+            cp, dinv = cps[j], dinvs[j]
             yj[:] = y
             for sub in range(nj):
                 if sub == 0:

@@ -38,7 +38,7 @@ def main() -> None:
 
     class Segregation(pde.PDEBase):
         def evolution_rate(self, state, t=0):
-            return state.copy(data=model.rhs(state.data))
+            return pde.ScalarField(state.grid, model.rhs(state.data))
 
     grid = pde.CartesianGrid([[0.0, 1.0]], [model.grid.nz])
     eq = Segregation()

@@ -313,8 +313,9 @@ def render_report(study: xr.Dataset, elapsed: float | None = None) -> str:
     out = [
         "# The paper's claims against granmix",
         "",
-        f"granmix {__version__}; {n_runs} runs, Table 1 parameters, nz = {nz}, BDF to steady "
-        "state." + (f" Whole command: {elapsed:.1f} s." if elapsed is not None else ""),
+        f"granmix {__version__}; {n_runs} runs, Table 1 parameters, nz = {nz}, "
+        f"{study.attrs.get('method', '?')} to steady state."
+        + (f" Whole command: {elapsed:.1f} s." if elapsed is not None else ""),
         "",
         "Time units: t_hat = t f_sl(K)/h (Figs 2-3) and t_D = t D_sl(K)/h^2 = t_hat/Pe "
         "(Section 5). Verdicts are computed from `study.nc` by the criteria in "

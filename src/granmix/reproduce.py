@@ -224,6 +224,7 @@ def assemble_study(
         "granmix_version": __version__,
         "nz": nz,
         "Pe_c": theory.PE_CRITICAL,
+        "method": ",".join(sorted({str(ds.attrs["method"]) for ds in runs.values()})),
     }
     rc, rneg = theory.critical_size_ratio(params)
     attrs["R_c"], attrs["R_c_negative"] = rc, rneg

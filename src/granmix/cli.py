@@ -17,6 +17,7 @@ from . import __version__, theory
 from .closures import make_closure
 from .config import load_config
 from .initial import INITIAL_CONDITIONS
+from .io import SCALAR_VARIABLES
 from .params import FIELD_DOCS, ParameterError, Parameters
 from .solve import METHODS
 from .steady import exact_steady_state
@@ -126,18 +127,7 @@ def run(size_ratio, ic, nz, method, t_end, params, config, out, plot) -> None:
         f"R_d={p.size_ratio:g} ic={ic} nz={nz} method={method}: {tr.status} after {tr.n_steps} "
         f"steps ({tr.n_rhs} RHS, {tr.wall_time:.3f} s); t_hat_end={result.t_hat[-1]:.4g}"
     )
-    for name in (
-        "Pe",
-        "S_inf",
-        "S_inf_theory",
-        "S_inf_exact",
-        "delta_m",
-        "delta_m_theory",
-        "delta_m_exact",
-        "tau_m",
-        "tau_m_hat",
-        "tau_m_diff",
-    ):
+    for name in SCALAR_VARIABLES:
         unit = ds[name].attrs["units"]
         click.echo(f"  {name:15s} {float(ds[name]):.6g}" + (f" {unit}" if unit != "1" else ""))
     click.echo(f"  mass drift      {result.mass_drift:.3g}")

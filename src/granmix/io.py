@@ -24,7 +24,21 @@ from . import __version__
 if TYPE_CHECKING:
     from .simulation import Run
 
-__all__ = ["run_to_dataset", "write_netcdf", "open_dataset"]
+__all__ = ["SCALAR_VARIABLES", "run_to_dataset", "write_netcdf", "open_dataset"]
+
+#: The scalar results of a run, in file-contract order (also the columns of ``summary.csv``).
+SCALAR_VARIABLES = (
+    "Pe",
+    "S_inf",
+    "S_inf_theory",
+    "S_inf_exact",
+    "delta_m",
+    "delta_m_theory",
+    "delta_m_exact",
+    "tau_m",
+    "tau_m_hat",
+    "tau_m_diff",
+)
 
 
 def _var(dims, data, units: str, long_name: str, **attrs) -> xr.Variable:

@@ -18,7 +18,7 @@ import xarray as xr
 
 from . import __version__
 from .config import RUN_KEYS, read_toml
-from .io import write_netcdf
+from .io import SCALAR_VARIABLES, write_netcdf
 from .params import ParameterError, Parameters
 from .report import render_report
 from .reproduce import assemble_study, convergence_cases, paper_cases, study_key
@@ -28,18 +28,7 @@ from .study import Case, SweepResult, grid_cases, run_sweep
 __all__ = ["JobResult", "reproduce", "sweep", "load_sweep_config", "SUMMARY_COLUMNS"]
 
 #: Scalar columns of ``summary.csv`` (after ``case_id``, ``ic``, ``nz``, ``method``, ``status``).
-SUMMARY_COLUMNS = (
-    "Pe",
-    "S_inf",
-    "S_inf_theory",
-    "S_inf_exact",
-    "delta_m",
-    "delta_m_theory",
-    "delta_m_exact",
-    "tau_m",
-    "tau_m_hat",
-    "tau_m_diff",
-)
+SUMMARY_COLUMNS = SCALAR_VARIABLES
 
 
 @dataclass

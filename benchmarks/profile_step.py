@@ -22,17 +22,17 @@ from granmix import fast
 
 
 @njit(cache=False)
-def _loop_rhs(phi, a_s, a_d, chi, w0, w1, dz, out, n):
+def _loop_rhs(phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, out, n):
     # each call depends on the previous one, so the compiler cannot hoist it out of the loop
     for _ in range(n):
-        fast._rhs(phi, a_s, a_d, chi, w0, w1, dz, out)
+        fast._rhs(phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, out)
         phi[0] += 1e-300 * out[0]
 
 
 @njit(cache=False)
-def _loop_jac(phi, a_s, a_d, chi, w0, w1, dz, lo, ma, up, n):
+def _loop_jac(phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, lo, ma, up, n):
     for _ in range(n):
-        fast._jacobian(phi, a_s, a_d, chi, w0, w1, dz, lo, ma, up)
+        fast._jacobian(phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, lo, ma, up)
         phi[0] += 1e-300 * ma[0]
 
 
@@ -60,7 +60,7 @@ def per_call(fn, *args, n=20000):
 def main() -> None:
     header("cost of one EXTRAP step, nz = 250")
     model = gm.SegregationModel(gm.Parameters(size_ratio=2.0))
-    a_s, a_d, chi, w0, w1 = model.fast_form()
+    a_s, a_d, theta, chi_s, chi_d, w0, w1 = model.fast_form()
     n = model.grid.nz
     phi = gm.theory.logistic_profile(model.grid.centres, 15.0)
     out = np.empty(n)
@@ -72,8 +72,8 @@ def main() -> None:
         np.empty(n),
     )
     dz = 1.0 / n
-    t_rhs = per_call(_loop_rhs, phi, a_s, a_d, chi, w0, w1, dz, out)
-    t_jac = per_call(_loop_jac, phi, a_s, a_d, chi, w0, w1, dz, lo, ma, up)
+    t_rhs = per_call(_loop_rhs, phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, out)
+    t_jac = per_call(_loop_jac, phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, lo, ma, up)
     k = fast._K
     cps, dinvs = np.empty((k, n - 1)), np.empty((k, n))
     t_fac = per_call(_loop_factor, 1e-3, lo, ma, up, cps, dinvs)

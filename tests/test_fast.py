@@ -15,6 +15,7 @@ from granmix import (
 from granmix.batch import simulate_batch, steady_batch
 from granmix.closures import CLOSURE_REGISTRY
 from granmix.fast import integrate_batch, jacobian_compiled, rhs_compiled
+from granmix.model import required_nz
 
 SPREAD = [
     (ic, r, k)
@@ -24,12 +25,22 @@ SPREAD = [
 
 
 @pytest.mark.parametrize("closure", list(CLOSURE_REGISTRY))
-@pytest.mark.parametrize("r, k", [(1.0, 0.5), (2.0, 0.3), (5.0, 0.5)])
-def test_same_discretisation_as_the_model(closure, r, k, rng):
-    model = SegregationModel(Parameters(size_ratio=r, small_fraction=k, closure=closure))
+@pytest.mark.parametrize(
+    "r, k, pressure, shear",
+    [
+        (1.0, 0.5, "uniform", "uniform"),
+        (2.0, 0.3, "uniform", "uniform"),
+        (5.0, 0.5, "uniform", "uniform"),
+        (2.0, 0.5, "overburden", "mu_i"),
+        (3.0, 0.4, "lithostatic", "band"),
+    ],
+)
+def test_same_discretisation_as_the_model(closure, r, k, pressure, shear, rng):
+    p = Parameters(size_ratio=r, small_fraction=k, closure=closure, pressure=pressure, shear=shear)
+    model = SegregationModel(p, Grid(required_nz(p)))
     form = model.fast_form()
     for _ in range(3):
-        phi = rng.uniform(0, 1, 250)
+        phi = rng.uniform(0, 1, model.grid.nz)
         ref = model.rhs(phi)
         assert np.abs(rhs_compiled(phi, form) - ref).max() <= 1e-13 * max(np.abs(ref).max(), 1)
         for got, want in zip(jacobian_compiled(phi, form), model.jacobian_bands(phi), strict=True):
@@ -87,7 +98,7 @@ def test_a_failing_case_does_not_spoil_the_batch():
     params = [Parameters(size_ratio=r) for r in (1.5, 2.0, 3.0)]
     models = [SegregationModel(p, grid) for p in params]
     forms = [m.fast_form() for m in models]
-    stack = [np.array([f[j] for f in forms]) for j in range(5)]
+    stack = [np.array([f[j] for f in forms]) for j in range(7)]
     phi0 = np.array([np.where(grid.centres < 0.5, 1.0, 0.0)] * 3)
     rate = np.array([min(1.0, 1.0 / m.t_hat_per_t_diff) for m in models])
     args = (np.full(3, 0.5), np.zeros(3), 1e3, 1e-6, 1e-9, 1e-8, rate, 20000)

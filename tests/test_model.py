@@ -5,32 +5,74 @@ import pytest
 
 from granmix import Grid, ParameterError, Parameters, SegregationModel
 from granmix.closures import CLOSURE_REGISTRY
+from granmix.model import required_nz
+from granmix.params import PRESSURES
 
 CASES = [(r, k, c) for r in (1.0, 1.3, 2.0, 5.0) for k in (0.5, 0.3) for c in CLOSURE_REGISTRY]
+PROFILES = [
+    (pr, sh)
+    for pr in PRESSURES
+    for sh in ("uniform", "band", "mu_i")
+    if (pr, sh) != ("lithostatic", "mu_i")
+]
+
+
+def fd_bands(model, phi, eps=1e-7):
+    """Tridiagonal Jacobian by central differences, three coloured perturbations at a time."""
+    n = phi.size
+    lower, main, upper = np.zeros(n - 1), np.zeros(n), np.zeros(n - 1)
+    for c in range(3):
+        e = np.zeros(n)
+        e[c::3] = eps
+        col = (model.rhs(phi + e) - model.rhs(phi - e)) / (2 * eps)
+        for j in range(c, n, 3):
+            main[j] = col[j]
+            if j > 0:
+                upper[j - 1] = col[j - 1]
+            if j < n - 1:
+                lower[j] = col[j + 1]
+    return lower, main, upper
+
+
+def check_jacobian(model, rng):
+    phi = rng.uniform(0.05, 0.95, model.grid.nz)
+    got = model.jacobian_bands(phi)
+    scale = max(np.abs(b).max() for b in got)
+    for g, want in zip(got, fd_bands(model, phi), strict=True):
+        assert np.abs(g - want).max() <= 1e-6 * scale
 
 
 @pytest.mark.parametrize("size_ratio, k, closure", CASES)
 def test_jacobian_matches_finite_differences(size_ratio, k, closure, rng):
     p = Parameters(size_ratio=size_ratio, small_fraction=k, closure=closure)
-    n = 160
-    model = SegregationModel(p, Grid(n))
-    phi = rng.uniform(0.05, 0.95, n)
-    jac = model.jacobian(phi).toarray()
-    eps = 1e-7
-    fd = np.empty_like(jac)
-    for j in range(n):
-        e = np.zeros(n)
-        e[j] = eps
-        fd[:, j] = (model.rhs(phi + e) - model.rhs(phi - e)) / (2 * eps)
-    scale = np.abs(jac).max()
-    assert np.abs(jac - fd).max() <= 1e-6 * scale
+    check_jacobian(SegregationModel(p, Grid(required_nz(p, 160))), rng)
+
+
+def test_dense_and_banded_jacobian_agree(rng):
+    model = SegregationModel(Parameters(size_ratio=2.0), Grid(40))
+    phi = rng.uniform(0, 1, 40)
+    lower, main, upper = model.jacobian_bands(phi)
+    dense = np.diag(main) + np.diag(upper, 1) + np.diag(lower, -1)
+    np.testing.assert_array_equal(model.jacobian(phi).toarray(), dense)
 
 
 @pytest.mark.parametrize("closure", list(CLOSURE_REGISTRY))
-def test_rhs_conserves_mass_to_roundoff(closure, rng):
-    model = SegregationModel(Parameters(size_ratio=3.0, closure=closure), Grid(250))
+@pytest.mark.parametrize("pressure, shear", PROFILES)
+def test_jacobian_with_profiles(pressure, shear, closure, rng):
+    p = Parameters(size_ratio=3.0, closure=closure, pressure=pressure, shear=shear)
+    model = SegregationModel(p, Grid(required_nz(p, 100)))
+    if pressure == "lithostatic" and closure != "schlick2015":
+        assert model.upwind_faces > 0  # the blended faces near the p = 0 top are exercised
+    check_jacobian(model, rng)
+
+
+@pytest.mark.parametrize("closure", list(CLOSURE_REGISTRY))
+@pytest.mark.parametrize("pressure, shear", PROFILES)
+def test_rhs_conserves_mass_to_roundoff(closure, pressure, shear, rng):
+    p = Parameters(size_ratio=3.0, closure=closure, pressure=pressure, shear=shear)
+    model = SegregationModel(p, Grid(required_nz(p)))
     for _ in range(5):
-        phi = rng.uniform(0, 1, 250)
+        phi = rng.uniform(0, 1, model.grid.nz)
         rate = model.rhs(phi)
         assert abs(np.mean(rate)) <= 1e-12 * np.abs(rate).max()
 

@@ -9,6 +9,8 @@ from hypothesis import strategies as st
 
 from granmix import ParameterError, Parameters, make_closure, theory
 from granmix.closures import CLOSURE_REGISTRY
+
+CHOICES = ("closure", "pressure", "shear")
 from granmix.params import CLOSURES
 
 
@@ -136,7 +138,7 @@ def test_size_ratio_at_least_one_accepted(r):
 
 
 @given(
-    st.sampled_from(["d_large", "rho_grain", "g", "p0", "u0", "A", "B"]),
+    st.sampled_from(["d_large", "rho_grain", "g", "p0", "u0", "A", "B", "shear_band_width", "C_s"]),
     st.floats(max_value=0.0),
 )
 def test_nonpositive_rejected(name, value):
@@ -145,12 +147,24 @@ def test_nonpositive_rejected(name, value):
 
 
 @given(
-    st.sampled_from(Parameters.field_names()[:-1]),
+    st.sampled_from([n for n in Parameters.field_names() if n not in CHOICES]),
     st.sampled_from([math.nan, math.inf, -math.inf]),
 )
 def test_nonfinite_rejected(name, value):
     with pytest.raises(ParameterError, match=f"{name} must be finite"):
         Parameters(**{name: value})
+
+
+@pytest.mark.parametrize("name", CHOICES)
+@pytest.mark.parametrize("value", ["", "nope", 3, None])
+def test_unknown_choice_rejected(name, value):
+    with pytest.raises(ParameterError, match=f"{name}=.* is not known; choose one of"):
+        Parameters(**{name: value})
+
+
+def test_choices_from_strings():
+    p = Parameters.from_mapping({"pressure": "lithostatic", "shear": " band ", "C_s": "0.3"})
+    assert (p.pressure, p.shear, p.C_s) == ("lithostatic", "band", 0.3)
 
 
 @given(st.one_of(st.floats(max_value=0.0), st.floats(min_value=1.0)))

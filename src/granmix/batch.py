@@ -94,7 +94,7 @@ def simulate_batch(
         forms = [m.fast_form() for m in models]
         if any(f is None for f in forms):
             raise ParameterError("simulate_batch supports the built-in closures only")
-        stack = [np.array([f[k] for f in forms]) for k in range(5)]
+        stack = [np.array([f[k] for f in forms]) for k in range(7)]
         phi0 = np.array([initial_profile(ics[i], grid, params[i].small_fraction) for i in idx])
         k_mean = np.array([params[i].small_fraction for i in idx])
         per = np.array([m.t_hat_per_t_diff for m in models])

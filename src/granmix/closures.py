@@ -1,10 +1,25 @@
-"""Closures: the segregation velocity f_sl and the diffusivity D_sl as functions of (phi_s, z).
+r"""Closures: the segregation velocity f_sl and the diffusivity D_sl as functions of (phi_s, z).
 
 A closure turns a :class:`~granmix.params.Parameters` into two functions of the local small-grain
 concentration ``phi`` and height ``z_hat = z/h``, each returned with its derivative in ``phi`` (the
-model's analytic Jacobian needs it). Pressure and shear rate enter only through
-:meth:`Closure.pressure` and :meth:`Closure.shear_rate`, so depth-dependent pressure or non-uniform
-shear is a new closure (or profile), not a rewrite of the model.
+model's analytic Jacobian needs it). Pressure and shear rate enter only through the profiles of
+:mod:`granmix.profiles` (``Parameters.pressure`` and ``Parameters.shear``), so depth-dependent
+pressure or non-uniform shear is a parameter, not a rewrite of the model.
+
+Every closure here has a local Peclet number that factorises,
+
+.. math::  Pe(\phi, \hat z) = \frac{h f_{sl}}{D_{sl}} = \kappa(\phi)\,\pi(\hat z)^m,
+           \qquad \pi = p_0 / p(\hat z),
+
+with m = 1 when f_sl scales as 1/p (Trewhela 2021, constant) and m = 0 when it does not
+(Schlick 2015); the shear rate cancels. :mod:`granmix.steady` uses this to give exact steady states
+for every pressure and shear profile.
+
+Reference scales: f_ref and D_ref (which define t_hat = t f_ref/h and t_D = t D_ref/h^2) are the
+closure at phi_s = K with p = p0 and gdot = u0/h, whatever the profiles.
+
+The registry (:data:`CLOSURE_REGISTRY`) is the list every test runs over; a new closure is a small
+subclass with ``_velocity``, ``_diffusivity``, ``fast_form`` and ``steady_G``.
 
 This module is the one place where the physics formulas of Section 2 live.
 """
@@ -18,12 +33,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .params import Parameters
+from .profiles import PressureProfile, ShearData, ShearProfile, make_pressure, make_shear
 
 __all__ = [
     "peclet_prefactor",
     "Closure",
     "Trewhela2021",
     "ConstantClosure",
+    "Schlick2015",
     "CLOSURE_REGISTRY",
     "make_closure",
 ]
@@ -40,87 +57,135 @@ def peclet_prefactor(params: Parameters) -> float:
 
 
 class Closure(ABC):
-    """Base class: f_sl(phi, z) [m s-1] and D_sl(phi, z) [m2 s-1] with their phi-derivatives."""
+    """Base class: f_sl(phi, z) [m s-1] and D_sl(phi, z) [m2 s-1] with their phi-derivatives.
+
+    Parameters
+    ----------
+    params
+        The parameters (their ``pressure`` and ``shear`` name the profiles).
+    shear_profile
+        User data for ``shear=profile`` (see :class:`~granmix.profiles.UserShear`).
+    """
 
     name: ClassVar[str]
+    #: Pe scales as (p0/p)^pressure_exponent (1: f_sl ~ 1/p; 0: no pressure dependence)
+    pressure_exponent: ClassVar[int] = 1
     #: True when, at uniform pressure, Pe(phi) = a + b (1 - phi) (see :meth:`peclet_coefficients`).
     exact_steady_state: ClassVar[bool] = True
 
-    def __init__(self, params: Parameters) -> None:
+    def __init__(self, params: Parameters, shear_profile: ShearData | None = None) -> None:
         self.params = params
+        self.pressure_profile: PressureProfile = make_pressure(params)
+        self.shear_profile: ShearProfile = make_shear(params, self.pressure_profile, shear_profile)
 
-    # Profiles: uniform in the paper's runs (p = p0, gdot = u0/h).
+    # ------------------------------------------------------------------ profiles
     def pressure(self, z_hat: ArrayLike) -> Array:
-        """Pressure p(z) [Pa]; uniform p0 (the paper's simulations)."""
-        return np.full(np.shape(z_hat), self.params.p0)
+        """Pressure p(z) [Pa] (``Parameters.pressure``)."""
+        return self.pressure_profile(z_hat)
 
     def shear_rate(self, z_hat: ArrayLike) -> Array:
-        """Shear rate gdot(z) [s-1]; uniform u0/h (the paper's simulations)."""
-        return np.full(np.shape(z_hat), self.params.shear_rate)
+        """Shear rate gdot(z) [s-1] (``Parameters.shear``)."""
+        return self.shear_profile(z_hat)
+
+    # ------------------------------------------------------------------ local physics
+    @abstractmethod
+    def _velocity(self, phi: Array, p: ArrayLike, gdot: ArrayLike) -> tuple[Array, Array]:
+        """f_sl and d f_sl/d phi at local pressure p [Pa] and shear rate gdot [s-1]."""
 
     @abstractmethod
+    def _diffusivity(self, phi: Array, gdot: ArrayLike) -> tuple[Array, Array]:
+        """D_sl and d D_sl/d phi at local shear rate gdot [s-1]."""
+
     def velocity(self, phi: ArrayLike, z_hat: ArrayLike) -> tuple[Array, Array]:
         """Segregation velocity scale f_sl [m s-1] and d f_sl / d phi."""
+        phi = np.asarray(phi, dtype=float)
+        return self._velocity(phi, self.pressure(z_hat), self.shear_rate(z_hat))
 
-    @abstractmethod
     def diffusivity(self, phi: ArrayLike, z_hat: ArrayLike) -> tuple[Array, Array]:
         """Diffusivity D_sl [m2 s-1] and d D_sl / d phi."""
+        phi = np.asarray(phi, dtype=float)
+        return self._diffusivity(phi, self.shear_rate(z_hat))
 
     def coefficients(
         self, phi: ArrayLike, z_hat: ArrayLike, derivatives: bool = True
     ) -> tuple[Array, Array | None, Array, Array | None]:
         """(f_sl, d f_sl/d phi, D_sl, d D_sl/d phi); the derivatives are None if not asked for.
 
-        The model calls this once per right-hand side; closures may fuse the two evaluations.
+        The model calls this once per right-hand side, with the profiles evaluated once.
         """
-        f, df = self.velocity(phi, z_hat)
-        d, dd = self.diffusivity(phi, z_hat)
+        phi = np.asarray(phi, dtype=float)
+        gdot = self.shear_rate(z_hat)
+        f, df = self._velocity(phi, self.pressure(z_hat), gdot)
+        d, dd = self._diffusivity(phi, gdot)
         return (f, df, d, dd) if derivatives else (f, None, d, None)
 
-    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float] | None:
-        """(F(z), D(z), chi, w0, w1) such that f_sl = F (1 - chi phi)^2 [w0 + w1 (1 - phi)] and
-        D_sl = D (1 - chi phi)^2, for the compiled engine; None if the closure has another form.
-        """
-        return None
+    @abstractmethod
+    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float, float] | None:
+        """(F(z), D(z), chi_s, chi_d, w0, w1) such that f_sl = F (1 - chi_s phi)^2 [w0 + w1 (1 -
+        phi)] and D_sl = D (1 - chi_d phi)^2, for the compiled engine; None for another form."""
 
-    # ------------------------------------------------------------------ derived
-    def peclet(self, phi: ArrayLike, z_hat: ArrayLike = 0.5) -> Array:
-        """Local Peclet number Pe = h f_sl / D_sl, eq. (Peclet)."""
-        f, _ = self.velocity(phi, z_hat)
-        d, _ = self.diffusivity(phi, z_hat)
+    # ------------------------------------------------------------------ Peclet number
+    def kappa(self, phi: ArrayLike) -> Array:
+        """The phi-factor of Pe: h f_sl / D_sl at p = p0 (any shear rate: it cancels)."""
+        phi = np.asarray(phi, dtype=float)
+        f, _ = self._velocity(phi, self.params.p0, 1.0)
+        d, _ = self._diffusivity(phi, 1.0)
         return self.params.layer_height * f / d
+
+    def depth_factor(self, z_hat: ArrayLike) -> Array:
+        """The z-factor of Pe, pi(z_hat)^m with pi = p0/p (``inf`` where p = 0)."""
+        if self.pressure_exponent == 0:
+            return np.ones(np.shape(z_hat))
+        return self.pressure_profile.pi(z_hat) ** self.pressure_exponent
+
+    def depth_integral(self, z_hat: ArrayLike) -> Array:
+        """int_0^z_hat of :meth:`depth_factor` (the steady state's height coordinate)."""
+        if self.pressure_exponent == 0:
+            return np.asarray(z_hat, dtype=float).copy()
+        return self.pressure_profile.Pi(z_hat)
+
+    def peclet(self, phi: ArrayLike, z_hat: ArrayLike = 0.5) -> Array:
+        """Local Peclet number Pe = h f_sl / D_sl = kappa(phi) pi(z)^m, eq. (Peclet)/(Pe(z))."""
+        return self.kappa(phi) * self.depth_factor(z_hat)
+
+    @abstractmethod
+    def steady_G(self, u: Array) -> Array:
+        """G(u) = int du / kappa(phi(u)), u = logit(phi): the steady state is G = z0 - Pi(z)."""
 
     @property
     def f_ref(self) -> float:
-        """Reference segregation velocity f_sl(phi = K) [m s-1], which defines t_hat = t f_ref/h."""
-        k = self.params.small_fraction
-        return float(self.velocity(np.array([k]), np.array([0.5]))[0][0])
+        """Reference segregation velocity f_sl(phi = K; p0, u0/h) [m s-1]: t_hat = t f_ref/h."""
+        k = np.array([self.params.small_fraction])
+        return float(self._velocity(k, self.params.p0, self.params.shear_rate)[0][0])
 
     @property
     def D_ref(self) -> float:
-        """Reference diffusivity D_sl(phi = K) [m2 s-1], which defines t_D = t D_ref / h^2."""
-        k = self.params.small_fraction
-        return float(self.diffusivity(np.array([k]), np.array([0.5]))[0][0])
+        """Reference diffusivity D_sl(phi = K; u0/h) [m2 s-1]: t_D = t D_ref / h^2."""
+        k = np.array([self.params.small_fraction])
+        return float(self._diffusivity(k, self.params.shear_rate)[0][0])
 
     @property
     def Pe(self) -> float:
-        """The Peclet number reported for a run: eq. (Peclet) at phi_s = K."""
-        return float(self.peclet(np.array([self.params.small_fraction]))[0])
+        """The Peclet number reported for a run: eq. (Peclet) at phi_s = K and p = p0."""
+        return float(self.kappa(np.array([self.params.small_fraction]))[0])
 
     def peclet_coefficients(self) -> tuple[float, float]:
-        """(a, b) with Pe(phi) = a + b (1 - phi) at uniform pressure (the exact steady state)."""
-        pe0 = float(self.peclet(np.array([1.0]))[0])
-        pe1 = float(self.peclet(np.array([0.0]))[0])
+        """(a, b) with kappa(phi) = a + b (1 - phi) (closures with ``exact_steady_state``)."""
+        pe0 = float(self.kappa(np.array([1.0]))[0])
+        pe1 = float(self.kappa(np.array([0.0]))[0])
         b = pe1 - pe0
         # a b of round-off size (E = 0) would make the exact state's polynomials ill-posed
         return pe0, 0.0 if abs(b) <= 1e-12 * abs(pe0) else b
 
+    def kappa_max(self) -> float:
+        """max of kappa over phi in [0, 1] (sampled; kappa is monotone for the registry)."""
+        return float(np.max(self.kappa(np.linspace(0.0, 1.0, 33))))
+
     def pe_max(self, nz: int = 0) -> float:
-        """Largest local Peclet number over phi in [0, 1] and the layer (sets the cell Peclet)."""
-        z = np.linspace(0.0, 1.0, max(nz + 1, 33))
-        phi = np.linspace(0.0, 1.0, 33)
-        pz, pp = np.meshgrid(z, phi)
-        return float(np.max(self.peclet(pp, pz)))
+        """Largest local Peclet number over phi in [0, 1] and the interior faces of an nz grid
+        (the whole closed layer when nz = 0; ``inf`` if p = 0 at the top)."""
+        z = np.linspace(0.0, 1.0, nz + 1)[1:-1] if nz > 1 else np.linspace(0.0, 1.0, 33)
+        return self.kappa_max() * float(np.max(self.depth_factor(z)))
 
 
 class Trewhela2021(Closure):
@@ -131,7 +196,7 @@ class Trewhela2021(Closure):
                  \left[(R_d - 1) + E (1 - \phi_s)(R_d - 1)^2\right], \qquad
         D_{sl} = A \dot\gamma \bar d^2, \qquad \bar d = (1 - \chi_d \phi_s) d_l,
 
-    with chi_d = (R_d - 1)/R_d. Their ratio gives eq. (Peclet).
+    with chi_d = (R_d - 1)/R_d. Their ratio gives eq. (Peclet) (eq. (Pe(z)) for p(z)).
     """
 
     name = "trewhela2021"
@@ -140,54 +205,46 @@ class Trewhela2021(Closure):
         p = self.params
         return (1.0 - p.chi_d * phi) * p.d_large, -p.chi_d * p.d_large
 
-    def velocity(self, phi: ArrayLike, z_hat: ArrayLike) -> tuple[Array, Array]:
-        p = self.params
-        phi = np.asarray(phi, dtype=float)
-        r1 = p.size_ratio - 1.0
-        w = r1 + p.E * (1.0 - phi) * r1**2
-        dw = -p.E * r1**2
+    def _velocity(self, phi: Array, p: ArrayLike, gdot: ArrayLike) -> tuple[Array, Array]:
+        q = self.params
+        r1 = q.size_ratio - 1.0
+        w = r1 + q.E * (1.0 - phi) * r1**2
+        dw = -q.E * r1**2
         dbar, ddbar = self._dbar(phi)
-        pref = p.B * p.rho_grain * p.g * self.shear_rate(z_hat) / self.pressure(z_hat)
-        f = pref * dbar**2 * w
-        df = pref * (2.0 * dbar * ddbar * w + dbar**2 * dw)
-        return f, df
+        pref = q.B * q.rho_grain * q.g * np.asarray(gdot) / np.asarray(p)
+        return pref * dbar**2 * w, pref * (2.0 * dbar * ddbar * w + dbar**2 * dw)
 
-    def diffusivity(self, phi: ArrayLike, z_hat: ArrayLike) -> tuple[Array, Array]:
-        p = self.params
-        phi = np.asarray(phi, dtype=float)
+    def _diffusivity(self, phi: Array, gdot: ArrayLike) -> tuple[Array, Array]:
         dbar, ddbar = self._dbar(phi)
-        gd = p.A * self.shear_rate(z_hat)
+        gd = self.params.A * np.asarray(gdot)
         return gd * dbar**2, 2.0 * gd * dbar * ddbar
 
+    def kappa(self, phi: ArrayLike) -> Array:
+        a, b = self.peclet_coefficients()
+        return a + b * (1.0 - np.asarray(phi, dtype=float))
+
     def peclet_coefficients(self) -> tuple[float, float]:
-        # eq. (Peclet) at uniform pressure: Pe = P0 [(R_d-1) + E (R_d-1)^2 (1-phi)]; a test holds
-        # this equal to the ratio h f_sl / D_sl of the general path
+        # eq. (Peclet) at p = p0: Pe = P0 [(R_d-1) + E (R_d-1)^2 (1-phi)]; a test holds this
+        # equal to the ratio h f_sl / D_sl of the general path
         p = self.params
         p0, r1 = peclet_prefactor(p), p.size_ratio - 1.0
         return p0 * r1, p0 * p.E * r1**2
 
-    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float] | None:
+    def steady_G(self, u: Array) -> Array:
+        a, b = self.peclet_coefficients()
+        c = a + b
+        log_phi = -np.logaddexp(0.0, -u)
+        log_1mphi = -np.logaddexp(0.0, u)
+        if b == 0.0:
+            return u / a
+        return log_phi / c - log_1mphi / a + (b / (a * c)) * np.log(c - b * np.exp(log_phi))
+
+    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float, float] | None:
         p = self.params
         r1 = p.size_ratio - 1.0
         gdot = self.shear_rate(z_hat)
         f = p.B * p.rho_grain * p.g * gdot * p.d_large**2 / self.pressure(z_hat)
-        return f, p.A * gdot * p.d_large**2, p.chi_d, r1, p.E * r1**2
-
-    def coefficients(
-        self, phi: ArrayLike, z_hat: ArrayLike, derivatives: bool = True
-    ) -> tuple[Array, Array | None, Array, Array | None]:
-        # fused: one dbar^2 and one evaluation of the profiles (the rhs hot path)
-        if derivatives or type(self) is not Trewhela2021:
-            return super().coefficients(phi, z_hat, derivatives)
-        p = self.params
-        phi = np.asarray(phi, dtype=float)
-        r1 = p.size_ratio - 1.0
-        gdot = self.shear_rate(z_hat)
-        dbar2 = ((1.0 - p.chi_d * phi) * p.d_large) ** 2
-        d = (p.A * gdot) * dbar2
-        f = (p.B * p.rho_grain * p.g * gdot / self.pressure(z_hat)) * dbar2
-        f *= r1 + (p.E * r1**2) * (1.0 - phi)
-        return f, None, d, None
+        return f, p.A * gdot * p.d_large**2, p.chi_d, p.chi_d, r1, p.E * r1**2
 
 
 class ConstantClosure(Trewhela2021):
@@ -195,41 +252,103 @@ class ConstantClosure(Trewhela2021):
 
     With uniform pressure and shear, the equation becomes viscous Burgers (Gray & Chugunov 2006)
     with Pe = Pe(K), which has exact Cole–Hopf solutions. Setting ``E = 0`` gives the classical
-    form Pe = B rho g h (R_d - 1)/(A p0).
+    form Pe = B rho g h (R_d - 1)/(A p0). With pressure or shear profiles the coefficients are
+    constant in phi but follow p(z) and gdot(z).
     """
 
     name = "constant"
 
-    def velocity(self, phi: ArrayLike, z_hat: ArrayLike) -> tuple[Array, Array]:
-        shape = np.broadcast(np.asarray(phi), np.asarray(z_hat)).shape
+    def _velocity(self, phi: Array, p: ArrayLike, gdot: ArrayLike) -> tuple[Array, Array]:
+        shape = np.broadcast(phi, np.asarray(p), np.asarray(gdot)).shape
         k = np.full(shape, self.params.small_fraction)
-        f, _ = super().velocity(k, np.broadcast_to(z_hat, shape))
-        return f, np.zeros(shape)
+        f, _ = super()._velocity(k, p, gdot)
+        return np.broadcast_to(f, shape).copy(), np.zeros(shape)
 
-    def diffusivity(self, phi: ArrayLike, z_hat: ArrayLike) -> tuple[Array, Array]:
-        shape = np.broadcast(np.asarray(phi), np.asarray(z_hat)).shape
+    def _diffusivity(self, phi: Array, gdot: ArrayLike) -> tuple[Array, Array]:
+        shape = np.broadcast(phi, np.asarray(gdot)).shape
         k = np.full(shape, self.params.small_fraction)
-        d, _ = super().diffusivity(k, np.broadcast_to(z_hat, shape))
-        return d, np.zeros(shape)
+        d, _ = super()._diffusivity(k, gdot)
+        return np.broadcast_to(d, shape).copy(), np.zeros(shape)
 
     def peclet_coefficients(self) -> tuple[float, float]:
         a, b = super().peclet_coefficients()
         return a + b * (1.0 - self.params.small_fraction), 0.0
 
-    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float] | None:
+    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float, float] | None:
         z = np.asarray(z_hat, dtype=float)
         f, _ = self.velocity(np.zeros_like(z), z)
         d, _ = self.diffusivity(np.zeros_like(z), z)
-        return f, d, 0.0, 1.0, 0.0
+        return f, d, 0.0, 0.0, 1.0, 0.0
+
+
+class Schlick2015(Closure):
+    r"""Segregation velocity proportional to the shear rate and ln R_d, with collisional diffusion.
+
+    .. math::
+        f_{sl} = C_s\, d_s \ln(R_d)\, \dot\gamma, \qquad
+        D_{sl} = A \dot\gamma \bar d^2, \qquad \bar d = (1 - \chi_d \phi_s) d_l.
+
+    The percolation velocity of the small grains is w = -f_sl (1 - phi_s), i.e. the flux
+    f_sl phi_s (1 - phi_s) of Section 2: the model of Fan, Schlick, Umbanhowar, Ottino &
+    Lueptow (2014, J. Fluid Mech. 741, 252-279), with the segregation coefficient
+    S = C_s d_s ln(d_l/d_s) of Schlick, Fan, Isner, Umbanhowar, Ottino & Lueptow (2015, AIChE J.
+    61, 1524-1534), who fitted C_s = 0.26 to DEM of heap flows (``Parameters.C_s``).
+    The diffusivity has the same form as Fan et al. (2014), who measured a coefficient of 0.042 in
+    DEM; granmix uses the shared ``A`` (Table 1: 0.108, Utter & Behringer 2004) so that switching
+    closures changes only the segregation velocity; set ``A=0.042`` for their pairing.
+
+    f_sl does not depend on pressure, so Pe = h C_s d_s ln R_d / (A dbar^2) is the same for every
+    pressure profile (m = 0), and it is large for the paper's layer (h is ~640 d_l): about 945 at
+    R_d = 2, which needs nz >= ~1060.
+    """
+
+    name = "schlick2015"
+    pressure_exponent = 0
+
+    def _coefficient(self) -> float:
+        p = self.params
+        return p.C_s * p.d_small * np.log(p.size_ratio)
+
+    def _velocity(self, phi: Array, p: ArrayLike, gdot: ArrayLike) -> tuple[Array, Array]:
+        shape = np.broadcast(phi, np.asarray(p), np.asarray(gdot)).shape
+        f = np.broadcast_to(self._coefficient() * np.asarray(gdot, dtype=float), shape).copy()
+        return f, np.zeros(shape)
+
+    def _diffusivity(self, phi: Array, gdot: ArrayLike) -> tuple[Array, Array]:
+        p = self.params
+        dbar = (1.0 - p.chi_d * phi) * p.d_large
+        gd = p.A * np.asarray(gdot)
+        return gd * dbar**2, -2.0 * gd * dbar * p.chi_d * p.d_large
+
+    def kappa(self, phi: ArrayLike) -> Array:
+        p = self.params
+        dbar = (1.0 - p.chi_d * np.asarray(phi, dtype=float)) * p.d_large
+        return p.layer_height * self._coefficient() / (p.A * dbar**2)
+
+    def steady_G(self, u: Array) -> Array:
+        # 1/kappa = P^-1 (1 - chi phi)^2 and (1 - chi phi)^2 / (phi (1 - phi)) = 1/phi
+        # + (1 - chi)^2/(1 - phi) - chi^2, so G = [ln phi - (1-chi)^2 ln(1-phi) - chi^2 phi] / P
+        p = self.params
+        big = p.layer_height * self._coefficient() / (p.A * p.d_large**2)
+        chi = p.chi_d
+        log_phi = -np.logaddexp(0.0, -u)
+        log_1mphi = -np.logaddexp(0.0, u)
+        return (log_phi - (1.0 - chi) ** 2 * log_1mphi - chi**2 * np.exp(log_phi)) / big
+
+    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float, float] | None:
+        p = self.params
+        gdot = self.shear_rate(z_hat)
+        return self._coefficient() * gdot, p.A * gdot * p.d_large**2, 0.0, p.chi_d, 1.0, 0.0
 
 
 #: name -> closure class; every closure here is run through the same tests.
 CLOSURE_REGISTRY: dict[str, type[Closure]] = {
     Trewhela2021.name: Trewhela2021,
     ConstantClosure.name: ConstantClosure,
+    Schlick2015.name: Schlick2015,
 }
 
 
-def make_closure(params: Parameters) -> Closure:
-    """The closure named by ``params.closure``."""
-    return CLOSURE_REGISTRY[params.closure](params)
+def make_closure(params: Parameters, shear_profile: ShearData | None = None) -> Closure:
+    """The closure named by ``params.closure`` (``shear_profile`` for ``shear=profile``)."""
+    return CLOSURE_REGISTRY[params.closure](params, shear_profile)

@@ -13,8 +13,9 @@ guard, so the Thomas algorithm needs no pivoting.
 
 The right-hand side and Jacobian here are the same finite-volume formulas as
 :class:`~granmix.model.SegregationModel` (a test holds them equal to round-off), written for
-closures of the form f = F(z) (1 - chi phi)^2 [w0 + w1 (1 - phi)], D = D(z) (1 - chi phi)^2,
-which covers both registry closures (``Closure.fast_form``). Compiled with numba (numpy error
+closures of the form f = F(z) (1 - chi_s phi)^2 [w0 + w1 (1 - phi)], D = D(z) (1 - chi_d phi)^2,
+with the model's upwind weights theta_f, which covers every registry closure
+(``Closure.fast_form``). Compiled with numba (numpy error
 model: every division is guarded here; fused multiply-add allowed); cases of a batch run in
 parallel threads.
 """
@@ -40,16 +41,19 @@ _K = 5  # extrapolation order (substep sequence 1..5: 15 solves per step)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _rhs(phi, a_s, a_d, chi, w0, w1, dz, out):
+def _rhs(phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, out):
     n = phi.size
     inv = 1.0 / dz
     prev = 0.0
     for i in range(n - 1):
         pf = 0.5 * (phi[i] + phi[i + 1])
-        b = 1.0 - chi * pf
-        b2 = b * b
-        q = b2 * (
-            a_s[i] * (w0 + w1 * (1.0 - pf)) * pf * (1.0 - pf) + a_d[i] * (phi[i + 1] - phi[i]) * inv
+        bs = 1.0 - chi_s * pf
+        bd = 1.0 - chi_d * pf
+        th = theta[i]
+        seg = (1.0 - th) * pf * (1.0 - pf) + th * phi[i + 1] * (1.0 - phi[i])
+        q = (
+            a_s[i] * bs * bs * (w0 + w1 * (1.0 - pf)) * seg
+            + a_d[i] * bd * bd * (phi[i + 1] - phi[i]) * inv
         )
         out[i] = (q - prev) * inv
         prev = q
@@ -57,22 +61,25 @@ def _rhs(phi, a_s, a_d, chi, w0, w1, dz, out):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _jacobian(phi, a_s, a_d, chi, w0, w1, dz, lower, main, upper):
+def _jacobian(phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, lower, main, upper):
     n = phi.size
     for i in range(n):
         main[i] = 0.0
     for i in range(n - 1):
         pf = 0.5 * (phi[i] + phi[i + 1])
-        b = 1.0 - chi * pf
+        bs = 1.0 - chi_s * pf
+        bd = 1.0 - chi_d * pf
         w = w0 + w1 * (1.0 - pf)
-        s = a_s[i] * b * b * w
-        ds = a_s[i] * (-2.0 * chi * b * w - b * b * w1)
-        d = a_d[i] * b * b
-        dd = a_d[i] * (-2.0 * chi * b)
+        s = a_s[i] * bs * bs * w
+        ds = a_s[i] * (-2.0 * chi_s * bs * w - bs * bs * w1)
+        d = a_d[i] * bd * bd
+        dd = a_d[i] * (-2.0 * chi_d * bd)
+        th = theta[i]
+        seg = (1.0 - th) * pf * (1.0 - pf) + th * phi[i + 1] * (1.0 - phi[i])
         grad = (phi[i + 1] - phi[i]) / dz
-        half = 0.5 * (ds * pf * (1.0 - pf) + s * (1.0 - 2.0 * pf) + dd * grad)
-        ql = half - d / dz
-        qr = half + d / dz
+        half = 0.5 * (ds * seg + (1.0 - th) * s * (1.0 - 2.0 * pf) + dd * grad)
+        ql = half - th * s * phi[i + 1] - d / dz
+        qr = half + th * s * (1.0 - phi[i]) + d / dz
         main[i] += ql / dz
         main[i + 1] -= qr / dz
         upper[i] = qr / dz
@@ -154,7 +161,9 @@ def _integrate(
     phi0,
     a_s,
     a_d,
-    chi,
+    theta,
+    chi_s,
+    chi_d,
     w0,
     w1,
     k_mean,
@@ -178,14 +187,14 @@ def _integrate(
     sigma2 = k_mean * (1.0 - k_mean)
     y = phi0.copy()
     f = np.empty(n)
-    _rhs(y, a_s, a_d, chi, w0, w1, dz, f)
+    _rhs(y, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, f)
     n_rhs = 1
     lower, main, upper = np.empty(n - 1), np.empty(n), np.empty(n - 1)
     cps, dinvs = np.empty((_K, n - 1)), np.empty((_K, n))
     table = np.empty((_K, n))
     row = np.empty((_K, n))
     yj, fj, dx, ynew, fnew = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    _jacobian(y, a_s, a_d, chi, w0, w1, dz, lower, main, upper)
+    _jacobian(y, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, lower, main, upper)
     s0, d0, dd0 = _seg(y, f, k_mean, sigma2, lower, main, upper)
     t_rec[0], s_rec[0], ds_rec[0, 0], ds_rec[0, 1] = 0.0, s0, d0, dd0
     if store_states:
@@ -209,7 +218,7 @@ def _integrate(
                 if sub == 0:
                     fj[:] = f
                 else:
-                    _rhs(yj, a_s, a_d, chi, w0, w1, dz, fj)
+                    _rhs(yj, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, fj)
                     n_rhs += 1
                 for i in range(n):
                     fj[i] *= h
@@ -244,7 +253,7 @@ def _integrate(
             if H < 1e-14 * max(t, 1e-10):
                 return 3, n_steps, n_rhs, t, y
             continue
-        _rhs(ynew, a_s, a_d, chi, w0, w1, dz, fnew)
+        _rhs(ynew, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, fnew)
         n_rhs += 1
         rate = 0.0
         for i in range(n):
@@ -256,7 +265,7 @@ def _integrate(
         n_steps += 1
         y[:] = ynew
         f[:] = fnew
-        _jacobian(y, a_s, a_d, chi, w0, w1, dz, lower, main, upper)
+        _jacobian(y, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, lower, main, upper)
         s1, d1, dd1 = _seg(y, f, k_mean, sigma2, lower, main, upper)
         t_rec[n_steps], s_rec[n_steps] = t, s1
         ds_rec[n_steps, 0], ds_rec[n_steps, 1] = d1, dd1
@@ -274,19 +283,22 @@ def _integrate(
 def integrate_one(phi0, form, k_mean, t_end, t_max, rtol, atol, steady_tol, rate_scale, max_steps):
     """One case; stores the state and rhs at every step end (for dense output).
 
-    ``form`` is (a_s, a_d, chi, w0, w1) of the nondimensional closure on the interior faces;
+    ``form`` is (a_s, a_d, theta, chi_s, chi_d, w0, w1) of the nondimensional closure on the
+    interior faces (``SegregationModel.fast_form``);
     ``t_end <= 0`` runs to steady state. Returns a dict of arrays.
     """
     n = phi0.size
     cap = int(max_steps) + 2
     t_rec, s_rec, ds_rec = np.empty(cap), np.empty(cap), np.empty((cap, 2))
     y_rec, f_rec = np.empty((cap, n)), np.empty((cap, n))
-    a_s, a_d, chi, w0, w1 = form
+    a_s, a_d, theta, chi_s, chi_d, w0, w1 = form
     status, n_steps, n_rhs, t, y = _integrate(
         np.ascontiguousarray(phi0, dtype=np.float64),
         a_s,
         a_d,
-        chi,
+        theta,
+        chi_s,
+        chi_d,
         w0,
         w1,
         k_mean,
@@ -323,7 +335,9 @@ def _batch(
     phi0,
     a_s,
     a_d,
-    chi,
+    theta,
+    chi_s,
+    chi_d,
     w0,
     w1,
     k_mean,
@@ -350,7 +364,9 @@ def _batch(
             phi0[c],
             a_s[c],
             a_d[c],
-            chi[c],
+            theta[c],
+            chi_s[c],
+            chi_d[c],
             w0[c],
             w1[c],
             k_mean[c],
@@ -387,7 +403,7 @@ def integrate_batch(
     n_steps = np.empty(nc, dtype=np.int64)
     n_rhs = np.empty(nc, dtype=np.int64)
     y_final = np.empty((nc, n))
-    a_s, a_d, chi, w0, w1 = forms
+    a_s, a_d, theta, chi_s, chi_d, w0, w1 = forms
     # the threads take contiguous blocks of ``order``: interleave the cases so that neighbours
     # (which in a sweep tend to cost alike) go to different threads
     threads = numba.get_num_threads()
@@ -396,7 +412,9 @@ def integrate_batch(
         np.ascontiguousarray(phi0),
         a_s,
         a_d,
-        chi,
+        theta,
+        chi_s,
+        chi_d,
         w0,
         w1,
         k_mean,
@@ -431,8 +449,19 @@ def integrate_batch(
 def rhs_compiled(phi, form):
     """The compiled right-hand side (for tests against the reference model)."""
     out = np.empty_like(phi)
-    a_s, a_d, chi, w0, w1 = form
-    _rhs(np.ascontiguousarray(phi, dtype=np.float64), a_s, a_d, chi, w0, w1, 1.0 / phi.size, out)
+    a_s, a_d, theta, chi_s, chi_d, w0, w1 = form
+    _rhs(
+        np.ascontiguousarray(phi, dtype=np.float64),
+        a_s,
+        a_d,
+        theta,
+        chi_s,
+        chi_d,
+        w0,
+        w1,
+        1.0 / phi.size,
+        out,
+    )
     return out
 
 
@@ -440,12 +469,14 @@ def jacobian_compiled(phi, form):
     """The compiled tridiagonal Jacobian bands (lower, main, upper), for tests."""
     n = phi.size
     lower, main, upper = np.empty(n - 1), np.empty(n), np.empty(n - 1)
-    a_s, a_d, chi, w0, w1 = form
+    a_s, a_d, theta, chi_s, chi_d, w0, w1 = form
     _jacobian(
         np.ascontiguousarray(phi, dtype=np.float64),
         a_s,
         a_d,
-        chi,
+        theta,
+        chi_s,
+        chi_d,
         w0,
         w1,
         1.0 / n,

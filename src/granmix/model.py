@@ -11,8 +11,23 @@ reads
 with Q = 0 on both walls (zero total flux; Q is minus the upward flux of small grains). On the
 cell-centred grid, Q is evaluated on the faces with the central face value
 phi_f = (phi_i + phi_{i+1})/2, so the scheme is conservative (mass is kept to round-off) and second
-order. Central face values stay within [0, 1] only while the cell Peclet number Pe_max dz <= 2;
+order. Central face values stay within [0, 1] only while the cell Peclet number P_f = Pe_max(z_f)
+dz <= 2 (Pe_max(z_f): the largest local Pe over phi at that face); where the pressure is bounded,
 coarser grids are refused with the nz that would work.
+
+Lithostatic pressure (p -> 0 at the top) makes Pe ~ 1/(1 - z_hat): the cell Peclet number of the
+k-th face below the top is about kappa_max/(beta k) whatever nz, so no grid is fine enough
+there. On such faces (and only there) the segregation flux is blended with the two-phase upwind
+flux s phi_{i+1} (1 - phi_i) (small grains taken from the cell above, large grains from the cell
+below),
+
+.. math::  Q_f = (1 - \theta_f)\, s\, \phi_f (1 - \phi_f) + \theta_f\, s\, \phi_{i+1}(1 - \phi_i)
+           + d\, (\phi_{i+1} - \phi_i)/\Delta z, \qquad \theta_f = \max(0, 1 - 2/P_f),
+
+the smallest upwind weight that keeps the scheme monotone (phi stays in [0, 1]); theta_f = 0,
+the central scheme, on every face with P_f <= 2. The blended faces lie within
+kappa_max dz / (2 beta) of the top, where the exact phi_s ~ (1 - z_hat)^(kappa/beta) is tiny;
+their number is :attr:`SegregationModel.upwind_faces`.
 
 The model knows no integrator: :class:`SegregationModel` exposes ``rhs``, ``jacobian`` and the face
 quantities that the variance budget needs.
@@ -29,13 +44,28 @@ from numpy.typing import NDArray
 from .closures import Closure, make_closure
 from .grid import Grid
 from .params import ParameterError, Parameters
+from .profiles import ShearData
 
-__all__ = ["SegregationModel", "CELL_PECLET_LIMIT"]
+__all__ = ["SegregationModel", "CELL_PECLET_LIMIT", "required_nz"]
 
 Array = NDArray[np.float64]
 
 #: Largest cell Peclet number Pe_max * dz for which central face values keep 0 <= phi <= 1.
 CELL_PECLET_LIMIT = 2.0
+
+
+def required_nz(params: Parameters, at_least: int = 250) -> int:
+    """The smallest nz >= ``at_least`` whose faces all have cell Peclet number <= 2.
+
+    With lithostatic pressure (p = 0 at the top) no grid achieves that near the top, which the
+    model handles by upwind blending; there only the bounded part, Pe at z_hat = 1/2, counts.
+    """
+    closure = make_closure(params) if params.shear != "profile" else None
+    if closure is None:  # the shear profile does not change Pe
+        closure = make_closure(params.replace(shear="uniform"))
+    singular = closure.pressure_profile.singular_top and closure.pressure_exponent
+    pe = closure.kappa_max() * float(closure.depth_factor(0.5)) if singular else closure.pe_max()
+    return max(int(at_least), math.floor(pe / CELL_PECLET_LIMIT) + 1)
 
 
 class SegregationModel:
@@ -49,26 +79,39 @@ class SegregationModel:
         The grid (default nz = 250, as the paper).
     closure
         Overrides the closure named by ``params.closure``.
+    shear_profile
+        User data for ``shear=profile`` (ignored when ``closure`` is given).
     """
 
     def __init__(
-        self, params: Parameters, grid: Grid | None = None, closure: Closure | None = None
+        self,
+        params: Parameters,
+        grid: Grid | None = None,
+        closure: Closure | None = None,
+        shear_profile: ShearData | None = None,
     ) -> None:
         self.params = params
         self.grid = grid or Grid()
-        self.closure = closure or make_closure(params)
+        self.closure = closure or make_closure(params, shear_profile)
         self.D_ref = self.closure.D_ref
         self._s_scale = params.layer_height / self.D_ref
         self._zf = self.grid.interior_faces
-        pe_max = self.closure.pe_max(self.grid.nz)
-        self.cell_peclet = pe_max * self.grid.dz
-        if self.cell_peclet > CELL_PECLET_LIMIT:
-            need = math.floor(pe_max / CELL_PECLET_LIMIT) + 1
+        face_pe = self.closure.kappa_max() * self.closure.depth_factor(self._zf)
+        cell = face_pe * self.grid.dz
+        self.cell_peclet = float(np.max(cell)) if cell.size else 0.0
+        singular = self.closure.pressure_profile.singular_top and self.closure.pressure_exponent
+        if self.cell_peclet > CELL_PECLET_LIMIT and not singular:
+            need = math.floor(self.closure.pe_max() / CELL_PECLET_LIMIT) + 1
             raise ParameterError(
                 f"nz={self.grid.nz} is too coarse for size_ratio={params.size_ratio:g}: the cell "
                 f"Peclet number Pe_max*dz = {self.cell_peclet:.3g} exceeds {CELL_PECLET_LIMIT:g}, "
                 f"so central face values would make phi_s leave [0, 1]; use nz >= {need}"
             )
+        #: upwind weight theta_f of each interior face (zero except near a p = 0 top)
+        self.theta = np.where(
+            cell > CELL_PECLET_LIMIT, 1.0 - CELL_PECLET_LIMIT / np.maximum(cell, 1e-300), 0.0
+        )
+        self.upwind_faces = int(np.count_nonzero(self.theta))
 
     # ------------------------------------------------------------------ coefficients on faces
     def _face_coefficients(
@@ -82,11 +125,16 @@ class SegregationModel:
         return s, self._s_scale * df, d, ddd / self.D_ref
 
     def face_terms(self, phi: Array) -> tuple[Array, Array, Array]:
-        """Segregation flux s phi_f (1 - phi_f), diffusivity d and gradient on interior faces."""
+        """Segregation flux (central, blended with upwind where theta_f > 0), diffusivity d and
+        gradient on interior faces."""
         phi_f = 0.5 * (phi[..., 1:] + phi[..., :-1])
         grad = np.diff(phi, axis=-1) / self.grid.dz
         s, _, d, _ = self._face_coefficients(phi_f, derivatives=False)
-        return s * phi_f * (1.0 - phi_f), d, grad
+        seg = phi_f * (1.0 - phi_f)
+        if self.upwind_faces:
+            th = self.theta
+            seg = (1.0 - th) * seg + th * phi[..., 1:] * (1.0 - phi[..., :-1])
+        return s * seg, d, grad
 
     def flux(self, phi: Array) -> Array:
         """Total face flux Q on all nz + 1 faces (zero on the walls)."""
@@ -105,10 +153,14 @@ class SegregationModel:
         phi_f = 0.5 * (phi[1:] + phi[:-1])
         grad = np.diff(phi) / dz
         s, ds, d, dd = self._face_coefficients(phi_f)
-        # dQ_f/dphi_f (through the face value), then split onto the two neighbours.
-        half = 0.5 * (ds * phi_f * (1.0 - phi_f) + s * (1.0 - 2.0 * phi_f) + dd * grad)
-        dq_left = half - d / dz  # dQ_{i+1/2} / dphi_i
-        dq_right = half + d / dz  # dQ_{i+1/2} / dphi_{i+1}
+        th = self.theta
+        up = phi[1:] * (1.0 - phi[:-1])
+        # dQ_f/dphi_f (through the face value), then split onto the two neighbours; the upwind
+        # part s phi_{i+1} (1 - phi_i) adds its own one-sided derivatives
+        seg = (1.0 - th) * phi_f * (1.0 - phi_f) + th * up
+        half = 0.5 * (ds * seg + (1.0 - th) * s * (1.0 - 2.0 * phi_f) + dd * grad)
+        dq_left = half - th * s * phi[1:] - d / dz  # dQ_{i+1/2} / dphi_i
+        dq_right = half + th * s * (1.0 - phi[:-1]) + d / dz  # dQ_{i+1/2} / dphi_{i+1}
         main = np.zeros(phi.shape[-1])
         main[:-1] += dq_left
         main[1:] -= dq_right
@@ -121,17 +173,19 @@ class SegregationModel:
         lower, main, upper = self.jacobian_bands(phi)
         return sp.diags([lower, main, upper], [-1, 0, 1], format="csc")
 
-    def fast_form(self) -> tuple[Array, Array, float, float, float] | None:
-        """The closure on the interior faces in the compiled engine's nondimensional form:
-        s = a_s (1 - chi phi)^2 [w0 + w1 (1 - phi)], d = a_d (1 - chi phi)^2; None if the
-        closure is not of that form."""
+    def fast_form(self) -> tuple[Array, Array, Array, float, float, float, float] | None:
+        """The closure on the interior faces in the compiled engine's nondimensional form
+        (a_s, a_d, theta, chi_s, chi_d, w0, w1): s = a_s (1 - chi_s phi)^2 [w0 + w1 (1 - phi)],
+        d = a_d (1 - chi_d phi)^2, theta the upwind weights; None if the closure has another
+        form."""
         form = self.closure.fast_form(self._zf)
         if form is None:
             return None
-        f, d, chi, w0, w1 = form
+        f, d, chi_s, chi_d, w0, w1 = form
         a_s = np.ascontiguousarray(np.broadcast_to(self._s_scale * f, self._zf.shape), float)
         a_d = np.ascontiguousarray(np.broadcast_to(d / self.D_ref, self._zf.shape), float)
-        return a_s, a_d, float(chi), float(w0), float(w1)
+        theta = np.ascontiguousarray(self.theta, float)
+        return a_s, a_d, theta, float(chi_s), float(chi_d), float(w0), float(w1)
 
     # ------------------------------------------------------------------ time units
     @property

@@ -16,10 +16,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["CLOSURES", "ParameterError", "Parameters", "FIELD_DOCS"]
+__all__ = ["CLOSURES", "PRESSURES", "SHEARS", "ParameterError", "Parameters", "FIELD_DOCS"]
 
 #: Closure names accepted by ``Parameters.closure`` (the registry lives in :mod:`granmix.closures`).
-CLOSURES = ("trewhela2021", "constant")
+CLOSURES = ("trewhela2021", "constant", "schlick2015")
+#: Pressure models accepted by ``Parameters.pressure`` (see :mod:`granmix.profiles`).
+PRESSURES = ("uniform", "overburden", "lithostatic")
+#: Shear-rate models accepted by ``Parameters.shear`` (see :mod:`granmix.profiles`).
+SHEARS = ("uniform", "band", "profile", "mu_i")
+#: The fields that hold names rather than numbers.
+_CHOICES = {"closure": CLOSURES, "pressure": PRESSURES, "shear": SHEARS}
 
 
 class ParameterError(ValueError):
@@ -42,8 +48,12 @@ FIELD_DOCS: dict[str, str] = {
     "A": "diffusivity coefficient A of D_sl = A gdot dbar^2 [-]",
     "B": "segregation coefficient B of f_sl [-]",
     "E": "segregation coupling coefficient E of f_sl [-], >= 0",
+    "C_s": "segregation coefficient C_s of closure=schlick2015, f_sl = C_s d_s ln(R_d) gdot [-]",
     "small_fraction": "depth-mean small-grain concentration K [-], in (0, 1)",
     "closure": "segregation/diffusion closure: " + " | ".join(CLOSURES),
+    "pressure": "pressure profile p(z): " + " | ".join(PRESSURES),
+    "shear": "shear-rate profile gdot(z): " + " | ".join(SHEARS),
+    "shear_band_width": "e-folding width lambda of the shear band (shear=band) [m], > 0",
 }
 
 
@@ -112,10 +122,22 @@ class Parameters:
         Diffusivity coefficient (Utter & Behringer 2004).
     B, E
         Segregation coefficients of Trewhela et al. (2021).
+    C_s
+        Segregation coefficient of the ``schlick2015`` closure (Schlick et al. 2015: 0.26).
     small_fraction
         K, the depth-mean small-grain concentration, in (0, 1). Default 1/2.
     closure
         Name of the segregation/diffusion closure (see :mod:`granmix.closures`).
+    pressure
+        Pressure profile: ``uniform`` (p = p0, the paper's runs), ``overburden``
+        (p0 + rho_* Phi g (h - z)) or ``lithostatic`` (rho_* Phi g (h - z), eq. (Pe(z))).
+    shear
+        Shear-rate profile: ``uniform`` (u0/h), ``band`` (exponential band of width
+        ``shear_band_width`` under the top wall), ``profile`` (user data, given to
+        :func:`~granmix.simulate` as ``shear_profile``) or ``mu_i`` (plane shear with mu(I)).
+        Every profile integrates to the wall speed u0 (see :mod:`granmix.profiles`).
+    shear_band_width
+        lambda [m] of ``shear=band``; default 0.01 m (about h/9 with Table 1).
     """
 
     size_ratio: float = 2.0
@@ -132,16 +154,32 @@ class Parameters:
     A: float = 0.108
     B: float = 0.374
     E: float = 2.096
+    C_s: float = 0.26
     small_fraction: float = 0.5
     closure: str = field(default="trewhela2021")
+    pressure: str = field(default="uniform")
+    shear: str = field(default="uniform")
+    shear_band_width: float = 0.01
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            if f.name == "closure":
+            if f.name in _CHOICES:
                 continue
             object.__setattr__(self, f.name, _check_finite(f.name, getattr(self, f.name)))
         _check_range("size_ratio", self.size_ratio, lo=1.0, lo_open=False)
-        for name in ("d_large", "rho_grain", "g", "p0", "u0", "A", "B", "mu1", "I0"):
+        for name in (
+            "d_large",
+            "rho_grain",
+            "g",
+            "p0",
+            "u0",
+            "A",
+            "B",
+            "mu1",
+            "I0",
+            "shear_band_width",
+            "C_s",
+        ):
             _check_range(name, getattr(self, name), lo=0.0)
         _check_range("E", self.E, lo=0.0, lo_open=False)
         _check_range("phi_solid", self.phi_solid, lo=0.0, hi=1.0, hi_open=False)
@@ -155,10 +193,12 @@ class Parameters:
             raise ParameterError(
                 f"mu2={self.mu2:g} must exceed mu1={self.mu1:g} (mu(I) rises from mu1 to mu2)"
             )
-        if self.closure not in CLOSURES:
-            raise ParameterError(
-                f"closure={self.closure!r} is not known; choose one of: {', '.join(CLOSURES)}"
-            )
+        for name, choices in _CHOICES.items():
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in choices:
+                raise ParameterError(
+                    f"{name}={value!r} is not known; choose one of: {', '.join(choices)}"
+                )
 
     # ----------------------------------------------------------------- construction helpers
     @classmethod
@@ -181,8 +221,8 @@ class Parameters:
             )
         clean: dict[str, Any] = {}
         for key, val in values.items():
-            if key == "closure":
-                clean[key] = str(val)
+            if key in _CHOICES:
+                clean[key] = str(val).strip()
             elif isinstance(val, str):
                 try:
                     clean[key] = float(val)

@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 
 from granmix import ParameterError, Parameters, make_closure, theory
 from granmix.closures import CLOSURE_REGISTRY
+from granmix.params import CLOSURES
 
 CHOICES = ("closure", "pressure", "shear")
-from granmix.params import CLOSURES
 
 
 def test_table1_defaults():

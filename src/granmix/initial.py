@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
 from .params import ParameterError
 
-__all__ = ["INITIAL_CONDITIONS", "initial_profile"]
+__all__ = ["INITIAL_CONDITIONS", "initial_profile", "check_initial_profile"]
 
 #: ``stable`` is the paper's "normally graded" start (small grains at the bottom, large on top);
 #: ``unstable`` its "inversely graded" start (small grains on top); ``mixed`` is uniform.
@@ -42,3 +42,38 @@ def initial_profile(ic: str, grid: Grid, small_fraction: float = 0.5) -> NDArray
     if ic == "mixed":
         return np.full(grid.nz, float(k))
     raise ParameterError(f"ic={ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}")
+
+
+def check_initial_profile(phi0: ArrayLike, nz: int | None = None) -> NDArray[np.float64]:
+    """Validate a user-supplied initial profile (cell averages, bottom to top).
+
+    It must be one-dimensional, of length ``nz`` when given (at least 8 cells), finite, within
+    [0, 1], and not uniformly 0 or 1 (its mean is K, which must lie in (0, 1)).
+    """
+    try:
+        arr = np.array(phi0, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError("initial profile must be an array of numbers") from None
+    if arr.ndim != 1:
+        raise ParameterError(f"initial profile must be one-dimensional, got shape {arr.shape}")
+    if nz is not None and arr.size != nz:
+        raise ParameterError(f"initial profile has {arr.size} values but the grid has nz={nz}")
+    if arr.size < 8:
+        raise ParameterError(f"initial profile has {arr.size} values; give at least 8 cells")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise ParameterError(
+            f"initial profile has {bad.size} non-finite value(s) (NaN or inf), first at cell "
+            f"{bad[0]}"
+        )
+    if arr.min() < 0.0 or arr.max() > 1.0:
+        raise ParameterError(
+            f"initial profile must lie within [0, 1]; got min {arr.min():g}, max {arr.max():g}"
+        )
+    k = float(np.mean(arr))
+    if not 0.0 < k < 1.0:
+        raise ParameterError(
+            f"initial profile has mean K = {k:g}; K must lie in (0, 1) (some small and some "
+            "large grains)"
+        )
+    return arr

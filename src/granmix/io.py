@@ -2,10 +2,15 @@
 
 The dataset of a run is the file contract of ``granmix run --out FILE.nc``: coordinates ``t`` [s],
 ``t_hat``, ``t_diff``, ``z`` [m], ``z_hat``; variables ``phi_s(t, z)``, ``S(t)``, ``M(t)``,
-``production(t)``, ``dissipation(t)``; scalars ``Pe``, ``S_inf``, ``S_inf_theory``, ``S_inf_exact``,
-``delta_m``, ``delta_m_theory``, ``delta_m_exact``, ``tau_m``, ``tau_m_hat``, ``tau_m_diff``; every
+``production(t)``, ``dissipation(t)``, ``phi_s_exact(z)``, ``pressure(z)`` [Pa] and
+``shear_rate(z)`` [s-1] (the profiles of ``Parameters.pressure`` and ``Parameters.shear``);
+scalars ``Pe``, ``S_inf``, ``S_inf_theory``, ``S_inf_exact``, ``delta_m``, ``delta_m_theory``,
+``delta_m_exact``, ``tau_m``, ``tau_m_hat``, ``tau_m_diff``; every
 parameter, the start, the grid, the method, the solver status and counts and the granmix version
-as attributes.
+as attributes (with ``pressure``, ``shear``, ``shear_band_width``, the number of upwind-blended
+faces ``upwind_faces`` and of static base cells ``static_cells``, and for ``shear=mu_i`` the shear
+stress ``mu_i_tau`` [Pa], yield height ``mu_i_z_yield`` and top inertial number ``mu_i_I_top``).
+A run from a user-supplied initial profile has ``ic = "user"``.
 """
 
 from __future__ import annotations
@@ -77,6 +82,18 @@ def run_to_dataset(run: Run) -> xr.Dataset:
             "destruction of S by diffusive remixing (eq. evolution-eq-seg-2), <= 0",
         ),
         "phi_s_exact": _var("z", exact, "1", "exact steady phi_s of the closure at cell centres"),
+        "pressure": _var(
+            "z",
+            run.model.closure.pressure(run.z_hat),
+            "Pa",
+            f"pressure p(z) ({run.params.pressure})",
+        ),
+        "shear_rate": _var(
+            "z",
+            run.model.closure.shear_rate(run.z_hat),
+            "s-1",
+            f"shear rate gdot(z) ({run.params.shear}); int gdot dz = u0",
+        ),
         "Pe": _var((), run.Pe, "1", "Peclet number h f_sl/D_sl at phi_s = K (eq. Peclet)"),
         "S_inf": _var((), run.S_inf, "1", "steady degree of segregation of the run"),
         "S_inf_theory": _var((), run.S_inf_theory, "1", "S_inf of eq. (SPe) at Pe(K)"),
@@ -138,7 +155,9 @@ def run_to_dataset(run: Run) -> xr.Dataset:
         "n_lu": tr.n_lu,
         "wall_time_s": tr.wall_time,
         "layer_height_m": run.params.layer_height,
-        "shear_rate_per_s": run.params.shear_rate,
+        "shear_rate_per_s": run.params.shear_rate,  # the mean u0/h (reference scale)
+        "upwind_faces": run.model.upwind_faces,
+        "static_cells": run.static_cells,
         "d_small_m": run.params.d_small,
         "mass_drift": run.mass_drift,
         "t_hat_per_s": run.model.t_hat_per_t_diff / run.model.seconds_per_t_diff,
@@ -150,6 +169,7 @@ def run_to_dataset(run: Run) -> xr.Dataset:
     }
     for name, value in run.params.to_dict().items():
         attrs[name] = value
+    attrs.update(run.model.closure.shear_profile.describe())
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

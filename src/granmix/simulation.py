@@ -16,7 +16,7 @@ from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from . import theory
 from .diagnostics import (
@@ -26,11 +26,12 @@ from .diagnostics import (
     variance_budget,
 )
 from .grid import Grid
-from .initial import initial_profile
-from .model import SegregationModel
+from .initial import check_initial_profile, initial_profile
+from .model import SegregationModel, required_nz
 from .params import ParameterError, Parameters
+from .profiles import ShearData
 from .solve import Solver, Trajectory, integrate
-from .steady import ExactSteadyState, exact_steady_state
+from .steady import ExactSteadyState, SeparableSteadyState, exact_steady_state
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -54,7 +55,7 @@ class Run:
     solver: Solver
     trajectory: Trajectory
     phi0: Array
-    exact: ExactSteadyState | None = field(repr=False)
+    exact: ExactSteadyState | SeparableSteadyState | None = field(repr=False)
 
     # ------------------------------------------------------------------ axes
     @property
@@ -155,12 +156,33 @@ class Run:
     def S_inf_exact(self) -> float:
         return 0.0 if self.exact is None else self.exact.S_inf
 
+    @property
+    def static_cells(self) -> int:
+        """Number of cells at the base that never move (``shear=mu_i`` below its yield
+        surface: every face under them has zero shear rate); 0 when the whole layer flows."""
+        gdot = self.model.closure.shear_rate(self.grid.interior_faces)
+        moving = np.flatnonzero(gdot > 0)
+        return int(moving[0]) if moving.size else self.grid.nz
+
     @cached_property
     def mixing_layer(self) -> tuple[float, float, float]:
-        """(z1, z2, delta_m) of the final profile (NaN if not steady)."""
+        """(z1, z2, delta_m) of the final profile (NaN if not steady).
+
+        With a static base (``shear=mu_i``) the curvature method is applied to the flowing
+        cells only (the base keeps its initial state and the jump at the yield surface is not a
+        mixing layer); z1 = the yield face then plays the bottom wall.
+        """
         if not self.steady:
             return (float("nan"),) * 3
-        return mixing_layer(self.phi_final)
+        n0 = self.static_cells
+        if n0 == 0:
+            return mixing_layer(self.phi_final)
+        if self.grid.nz - n0 < 5:
+            return (float("nan"),) * 3
+        z1, z2, _ = mixing_layer(self.phi_final[n0:])
+        base, span = n0 * self.grid.dz, 1.0 - n0 * self.grid.dz
+        z1, z2 = base + span * z1, base + span * z2
+        return z1, z2, z2 - z1
 
     @property
     def delta_m(self) -> float:
@@ -208,12 +230,13 @@ class Run:
 
 def simulate(
     params: Parameters | None = None,
-    ic: str = "stable",
-    nz: int = 250,
+    ic: str | ArrayLike = "stable",
+    nz: int | None = None,
     method: str = "EXTRAP",
     t_end: float | None = None,
     solver: Solver | None = None,
     throw: bool = True,
+    shear_profile: ShearData | None = None,
 ) -> Run:
     """Simulate the segregation–remixing equation (eq. phi_nu) from a segregated or mixed start.
 
@@ -222,10 +245,13 @@ def simulate(
     params
         Physical parameters (default: Table 1 with R_d = 2).
     ic
-        ``"stable"`` (small grains at the bottom), ``"unstable"`` (small grains on top) or
-        ``"mixed"``.
+        ``"stable"`` (small grains at the bottom), ``"unstable"`` (small grains on top),
+        ``"mixed"``, or an array of initial cell averages (finite, in [0, 1], one per cell);
+        with an array, K (``small_fraction``) is taken from its mean.
     nz
-        Number of cells (the paper: 250).
+        Number of cells. ``None`` (default): the paper's 250, or more where the cell Peclet number
+        needs it (:func:`~granmix.model.required_nz`); with an array ``ic``, its length (an
+        explicit ``nz`` must then match it).
     method
         ``"EXTRAP"`` (default, compiled), ``"BDF"``, ``"Radau"`` or ``"RK45"`` (the paper's
         method); ignored if
@@ -237,11 +263,24 @@ def simulate(
     throw
         Raise :class:`SolverError` on failure (default); with ``False`` return the failed run
         (``run.status == "failed"``, ``run.trajectory.message`` says why).
+    shear_profile
+        The shear-rate data for ``params.shear == "profile"`` (see
+        :class:`~granmix.profiles.UserShear`).
     """
     params = params or Parameters()
     solver = solver or Solver(method=method)
-    model = SegregationModel(params, Grid(nz))
-    phi0 = initial_profile(ic, model.grid, params.small_fraction)
+    if not isinstance(ic, str):
+        phi0 = check_initial_profile(ic, nz)
+        nz = phi0.size
+        params = params.replace(small_fraction=float(np.mean(phi0)))
+        ic_name = "user"
+    else:
+        ic_name = ic
+        if nz is None:
+            nz = required_nz(params)
+    model = SegregationModel(params, Grid(nz), shear_profile=shear_profile)
+    if ic_name != "user":
+        phi0 = initial_profile(ic, model.grid, params.small_fraction)
     if t_end is not None:
         if not (np.isfinite(t_end) and t_end > 0):
             raise ParameterError(f"t_end={t_end!r} s is outside the accepted range (0, inf)")
@@ -249,5 +288,5 @@ def simulate(
     traj = integrate(model, phi0, solver, t_end)
     if throw and not traj.success:
         raise SolverError(traj.message)
-    exact = exact_steady_state(model.closure) if model.closure.exact_steady_state else None
-    return Run(params, ic, model, solver, traj, phi0, exact)
+    exact = exact_steady_state(model.closure, phi0) if model.closure.exact_steady_state else None
+    return Run(params, ic_name, model, solver, traj, phi0, exact)

@@ -1,4 +1,5 @@
-"""Command line: ``granmix run`` and ``granmix theory``. Thin: parse, validate, call the API.
+"""Command line: ``granmix run``, ``theory``, ``reproduce``, ``sweep`` and ``verify``. Thin: parse,
+validate, call the API.
 
 Bad input ends with one line on stderr (``granmix: error: ...``) and exit code 2, before anything
 is computed or written; a solver failure with one line and exit code 1, and no output file.
@@ -68,12 +69,17 @@ def cli() -> None:
     default=None,
     help="Start: stable (small grains at the bottom), unstable (on top), mixed.",
 )
-@click.option("--nz", type=int, default=None, help="Number of cells (default 250, the paper's).")
+@click.option(
+    "--nz",
+    type=int,
+    default=None,
+    help="Number of cells (default 250, the paper's, or more where the cell Peclet number needs).",
+)
 @click.option(
     "--method",
     type=click.Choice(list(METHODS)),
     default=None,
-    help="Integrator: BDF (default, implicit), Radau, RK45 (the paper's, slow).",
+    help="Integrator: EXTRAP (default, compiled implicit), BDF, Radau, RK45 (the paper's, slow).",
 )
 @click.option(
     "--t-end", type=float, default=None, help="Final time in seconds (default: run until steady)."
@@ -97,19 +103,44 @@ def cli() -> None:
     default=None,
     help="Write a figure of the run (PNG/PDF).",
 )
-def run(size_ratio, ic, nz, method, t_end, params, config, out, plot) -> None:
+@click.option(
+    "--shear-profile",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Text/CSV file for shear=profile: gdot values at equally spaced heights from 0 to h, or "
+    "two columns z [m], gdot [s-1]; rescaled so that int gdot dz = u0.",
+)
+@click.option(
+    "--initial-profile",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Text/CSV file of initial phi_s cell averages, bottom to top (nz = its length; K = its "
+    "mean). Replaces --ic.",
+)
+def run(
+    size_ratio, ic, nz, method, t_end, params, config, out, plot, shear_profile, initial_profile
+) -> None:
     """Simulate one layer from a segregated (or mixed) start, to steady state or --t-end."""
+    from .config import read_table
     from .io import write_netcdf
     from .simulation import SolverError, simulate
     from .solve import Solver
 
     p, settings = _resolve(config, params, size_ratio)
+    gdot = read_table(shear_profile, "shear_profile") if shear_profile else None
+    if gdot is None:
+        gdot = settings.get("shear_profile")
+    phi0 = read_table(initial_profile, "initial_profile") if initial_profile else None
+    if phi0 is None:
+        phi0 = settings.get("initial_profile")
+    if phi0 is not None and ic is not None:
+        raise ParameterError("give either --ic or an initial profile, not both")
     ic = ic or settings.get("ic", "stable")
     if ic not in INITIAL_CONDITIONS:
         raise ParameterError(
             f"ic={ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
         )
-    nz = nz if nz is not None else settings.get("nz", 250)
+    nz = nz if nz is not None else settings.get("nz")
     method = method or settings.get("method", "EXTRAP")
     t_end = t_end if t_end is not None else settings.get("t_end")
     solver = Solver(method=method)
@@ -117,15 +148,24 @@ def run(size_ratio, ic, nz, method, t_end, params, config, out, plot) -> None:
         if target is not None and target.exists() and target.is_dir():
             raise ParameterError(f"output path {str(target)!r} is a folder, not a file")
     try:
-        result = simulate(p, ic=ic, nz=nz, solver=solver, t_end=t_end)
+        result = simulate(
+            p,
+            ic=ic if phi0 is None else phi0,
+            nz=nz,
+            solver=solver,
+            t_end=t_end,
+            shear_profile=gdot,
+        )
     except SolverError as exc:
         click.echo(f"granmix: solver failed: {exc}", err=True)
         sys.exit(1)
     ds = result.to_dataset()
     tr = result.trajectory
     click.echo(
-        f"R_d={p.size_ratio:g} ic={ic} nz={nz} method={method}: {tr.status} after {tr.n_steps} "
-        f"steps ({tr.n_rhs} RHS, {tr.wall_time:.3f} s); t_hat_end={result.t_hat[-1]:.4g}"
+        f"R_d={p.size_ratio:g} closure={p.closure} pressure={p.pressure} shear={p.shear} "
+        f"ic={result.ic} K={result.params.small_fraction:g} nz={result.grid.nz} method={method}: "
+        f"{tr.status} after {tr.n_steps} steps ({tr.n_rhs} RHS, {tr.wall_time:.3f} s); "
+        f"t_hat_end={result.t_hat[-1]:.4g}"
     )
     for name in SCALAR_VARIABLES:
         unit = ds[name].attrs["units"]
@@ -153,13 +193,21 @@ def run(size_ratio, ic, nz, method, t_end, params, config, out, plot) -> None:
 )
 def theory_cmd(size_ratio, params, config) -> None:
     """Closed-form predictions for one parameter set (no time stepping)."""
-    p, _ = _resolve(config, params, size_ratio)
-    closure = make_closure(p)
+    p, settings = _resolve(config, params, size_ratio)
+    closure = make_closure(p, settings.get("shear_profile"))
     pe = closure.Pe
     rc, rc_neg = theory.critical_size_ratio(p)
-    exact = exact_steady_state(closure)
-    s_exact = 0.0 if exact is None else exact.S_inf
-    d_exact = 1.0 if exact is None else exact.mixing_layer()[2]
+    try:
+        exact = exact_steady_state(closure)
+        s_exact = 0.0 if exact is None else exact.S_inf
+        d_exact = 1.0 if exact is None else exact.mixing_layer()[2]
+    except ValueError:  # a static base (shear=mu_i): it keeps the initial state
+        z_y = closure.shear_profile.z_yield
+        click.echo(
+            f"note: shear=mu_i leaves a static base below z_hat = {z_y:.4g} that keeps its initial "
+            "state, so the exact steady values depend on the start: see granmix run"
+        )
+        s_exact = d_exact = float("nan")
     rows = [
         ("size_ratio", p.size_ratio, "R_d"),
         ("h", p.layer_height, "layer height [m]"),
@@ -271,6 +319,17 @@ def sweep(config, out, workers, scheduler, quiet) -> None:
         config, out, workers=_positive_workers(workers), scheduler=scheduler, progress=not quiet
     )
     _report_job(job, "sweep")
+
+
+@cli.command()
+@click.option("--quick", is_flag=True, help="The cheaper set of checks.")
+def verify(quick: bool) -> None:
+    """Self-test: the solver against exact solutions (exit code 0 when every check passes)."""
+    from .verify import format_table, main_exit_code, run_checks
+
+    checks = run_checks(quick=quick)
+    click.echo(format_table(checks))
+    sys.exit(main_exit_code(checks))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -2,13 +2,22 @@
 
 A file may hold the canonical parameter names (see :class:`~granmix.params.Parameters`) at top
 level or in a ``[parameters]`` table, and the run settings ``ic``, ``nz``, ``method``, ``t_end``
-[s] at top level or in a ``[run]`` table::
+[s], ``shear_profile`` and ``initial_profile`` at top level or in a ``[run]`` table::
 
     size_ratio = 2.5
     ic = "unstable"
 
     [parameters]
     p0 = 800.0
+    shear = "profile"
+
+    [run]
+    shear_profile = "gdot.csv"        # or a list of numbers, or [[z, gdot], ...]
+    initial_profile = [0.0, 0.2, ...]  # or a file; one value per cell, bottom to top
+
+Data files (:func:`read_table`) are plain text or CSV: one column (values) or two columns
+(z [m], gdot [s-1]) for a shear profile; ``#`` starts a comment. A relative path is taken from the
+config file's folder.
 """
 
 from __future__ import annotations
@@ -17,6 +26,8 @@ import os
 import sys
 from typing import Any
 
+import numpy as np
+
 from .params import ParameterError, Parameters
 
 if sys.version_info >= (3, 11):
@@ -24,10 +35,59 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["RUN_KEYS", "load_config", "read_toml"]
+__all__ = ["RUN_KEYS", "DATA_KEYS", "load_config", "read_toml", "read_table"]
 
 #: Run settings a config file may hold, with their types.
 RUN_KEYS: dict[str, type] = {"ic": str, "nz": int, "method": str, "t_end": float}
+#: Run settings that hold data: a file name or an inline list.
+DATA_KEYS = ("shear_profile", "initial_profile")
+
+
+def read_table(path: str | os.PathLike, what: str) -> np.ndarray:
+    """Read a one- or two-column text/CSV file of numbers (``#`` comments) for ``what``.
+
+    Unreadable files, non-numbers and ragged rows raise a one-line ParameterError naming the file.
+    """
+    name = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.read().splitlines()
+    except OSError as exc:
+        raise ParameterError(f"{what} file {name!r}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"{what} file {name!r}: not a text file") from None
+    rows = []
+    for number, line in enumerate(lines, 1):
+        text = line.split("#", 1)[0].replace(",", " ").replace(";", " ").strip()
+        if not text:
+            continue
+        try:
+            rows.append([float(x) for x in text.split()])
+        except ValueError:
+            raise ParameterError(
+                f"{what} file {name!r}, line {number}: not a number in {line.strip()!r}"
+            ) from None
+    if not rows:
+        raise ParameterError(f"{what} file {name!r} holds no numbers")
+    width = {len(r) for r in rows}
+    if len(width) != 1 or width.pop() not in (1, 2):
+        raise ParameterError(
+            f"{what} file {name!r}: every row must have the same number of columns (1 or 2)"
+        )
+    arr = np.array(rows, dtype=float)
+    return arr[:, 0] if arr.shape[1] == 1 else arr
+
+
+def _data_value(value: Any, key: str, base: str) -> np.ndarray:
+    if isinstance(value, str):
+        path = value if os.path.isabs(value) else os.path.join(base, value)
+        return read_table(path, key)
+    if isinstance(value, list):
+        try:
+            return np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{key} must be a list of numbers or a file name") from None
+    raise ParameterError(f"{key} must be a file name or a list of numbers, got {value!r}")
 
 
 def read_toml(path: str | os.PathLike) -> dict[str, Any]:
@@ -59,6 +119,8 @@ def load_config(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]
                     f"config {os.fspath(path)!r}: {key} must be a number, got {value!r}"
                 )
             params[key] = value
+        elif key in DATA_KEYS:
+            run[key] = _data_value(value, key, os.path.dirname(os.path.abspath(path)))
         elif key in RUN_KEYS:
             kind = RUN_KEYS[key]
             ok = isinstance(value, kind) or (kind is float and isinstance(value, int))
@@ -69,7 +131,7 @@ def load_config(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]
                 )
             run[key] = value
         else:
-            accepted = ", ".join(sorted(names | set(RUN_KEYS)))
+            accepted = ", ".join(sorted(names | set(RUN_KEYS) | set(DATA_KEYS)))
             raise ParameterError(
                 f"config {os.fspath(path)!r}: unknown key {where}{key!r}; accepted: {accepted}"
             )

@@ -206,6 +206,8 @@ def tau_max_mixing(
       a transient one (it lies at the end of the record: S decreases all the way to steady state).
     - ``ic="stable"``: the first time M >= ``fraction`` * M_inf, with M_inf = 1 - ``S_inf`` (the
       paper's 99 % criterion). NaN if not reached or if S_inf is not known.
+    - ``ic="user"`` (a user-supplied start): as ``unstable``, the time of a transient minimum
+      of S; NaN if S has none.
     - ``ic="mixed"``: NaN (a mixed start is most mixed at t = 0).
     """
     t, S, dS = (np.asarray(x, dtype=float) for x in (t, S, dS_dt))
@@ -216,7 +218,7 @@ def tau_max_mixing(
             return hermite(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1])
         return hermite(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1], dd[lo], dd[lo + 1])
 
-    if ic == "unstable":
+    if ic in ("unstable", "user"):
         k = int(np.argmin(S))
         if k == S.size - 1:
             return float("nan")

@@ -174,7 +174,8 @@ class UserShear(ShearProfile):
     ``data`` is one of
 
     - a 1-D array of n >= 2 values of gdot at n equally spaced heights from z = 0 to z = h;
-    - an (n, 2) array of (z [m], gdot) rows, z increasing and covering [0, h];
+    - an (n, 2) array of (z [m], gdot) rows, z increasing and covering [0, h] (to 0.1 % of h;
+      beyond the data the end values are held);
     - a function gdot(z) of z [m] (vectorised), integrated with adaptive quadrature.
 
     Arrays are interpolated linearly. Values must be finite and >= 0 with a positive integral;
@@ -218,11 +219,11 @@ class UserShear(ShearProfile):
                 z, g = arr[:, 0], arr[:, 1]
                 if not np.all(np.isfinite(z)) or np.any(np.diff(z) <= 0):
                     raise ParameterError("shear_profile heights z must be finite and increasing")
-                tol = 1e-9 * h
+                tol = 1e-3 * h  # heights rounded in a data file; the end values are held
                 if z[0] > tol or z[-1] < h - tol:
                     raise ParameterError(
                         f"shear_profile heights span [{z[0]:g}, {z[-1]:g}] m but must cover the "
-                        f"layer [0, h] = [0, {h:g}] m"
+                        f"layer [0, h] = [0, {h:.6g}] m (to 0.1 % of h)"
                     )
             else:
                 raise ParameterError(

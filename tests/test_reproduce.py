@@ -21,6 +21,7 @@ CLAIM_KEYS = {
     "delta_m_5pct",
     "delta_m_saturated",
     "lithostatic_converges",
+    "lithostatic_simulated",
     "tau_m_scaling",
     "tau_m_low_pe_stable",
     "tau_m_low_pe_unstable",
@@ -48,7 +49,8 @@ def test_outputs_exist(job):
         for ext in ("png", "pdf"):
             path = job.out / f"fig{k}.{ext}"
             assert path.exists() and path.stat().st_size > 5_000, path
-    assert len(list((job.out / "runs").glob("*.nc"))) == 124  # 62 runs on nz and on 2 nz
+    # 62 runs on nz and on 2 nz, and 40 stable starts under lithostatic pressure on 4 nz
+    assert len(list((job.out / "runs").glob("*.nc"))) == 164
 
 
 def test_study_structure_and_units(study):
@@ -99,6 +101,29 @@ def test_study_values_match_independent_runs(study, ic, r):
     k = np.searchsorted(study["t_hat"].values, 1.0)
     th = float(study["t_hat"][k])
     assert float(x["S"][k]) == pytest.approx(np.interp(th, run.t_hat, run.S), abs=2e-3)
+
+
+@pytest.mark.parametrize("r", [1.5, 2.0, 4.0])
+def test_lithostatic_values_match_independent_runs(study, r):
+    run = simulate(Parameters(size_ratio=r, pressure="lithostatic"), ic="stable", nz=1000)
+    x = study.sel(size_ratio=r)
+    assert float(x["delta_m_lithostatic"]) == pytest.approx(run.delta_m, rel=1e-10)
+    assert float(x["S_inf_lithostatic"]) == pytest.approx(run.S_inf, rel=1e-10)
+    # independently: the exact separable steady state, and the simulation converged to it
+    assert float(x["delta_m_lithostatic_exact"]) == pytest.approx(run.delta_m_exact, rel=1e-10)
+    assert float(x["delta_m_lithostatic"]) == pytest.approx(run.delta_m_exact, rel=0.03)
+    assert float(x["S_inf_lithostatic"]) == pytest.approx(run.S_inf_exact, abs=1e-4)
+
+
+def test_lithostatic_claim_follows_the_data(study):
+    claims = {c.key: c for c in evaluate_claims(study)}
+    assert claims["lithostatic_simulated"].verdict == "not reproduced"  # estimate ~46 % off
+    fake = study.copy(deep=True)
+    # were the simulation equal to the estimate, the verdict would move to reproduced
+    fake["delta_m_lithostatic"][:] = fake["delta_m_lithostatic_estimate"].sel(ic="stable").values
+    assert {c.key: c for c in evaluate_claims(fake)}["lithostatic_simulated"].verdict == (
+        "reproduced"
+    )
 
 
 def test_summary_csv(job):

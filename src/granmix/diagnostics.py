@@ -84,7 +84,9 @@ def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, 
     (largest |d phi/dz| on the faces); on each side the edge is the extremum of d2 phi/dz2 of
     largest magnitude, both refined to sub-cell accuracy with a parabola through three samples.
     An edge whose extremum is not interior (it sits on the cell next to the wall) is placed on
-    that wall, so a layer spanning the domain has delta_m = 1. A flat profile (max |grad| <
+    that wall, so a layer spanning the domain has delta_m = 1; so is a profile whose steepest
+    face is next to a wall (a wall boundary layer rather than an interior interface). A flat
+    profile (max |grad| <
     ``flat_tol``) is fully mixed: (0, 1, 1).
 
     Returns
@@ -99,6 +101,10 @@ def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, 
     if n < 5 or grad.max() < flat_tol:
         return 0.0, 1.0, 1.0
     j = int(np.argmax(grad))
+    if j in (0, grad.size - 1):
+        # steepest on the face next to a wall: a wall boundary layer (e.g. phi ~ (1 - z)^q with
+        # q < 1 under lithostatic pressure), not an interior interface; the layer spans
+        return 0.0, 1.0, 1.0
     off = _vertex(grad[j - 1], grad[j], grad[j + 1]) if 0 < j < grad.size - 1 else 0.0
     z_c = (j + 1 + off) * dz
     curv = (phi[:-2] - 2.0 * phi[1:-1] + phi[2:]) / dz**2  # at centres i = 1..n-2

@@ -229,7 +229,12 @@ def _fig4(study: xr.Dataset) -> Figure:
     ax.plot(rd_d, theory.delta_m_theory(pe_d, saturate=True), "-", color="tab:blue", lw=1.4,
             label=r"eq. (delta_Pe_ctn): $2.634/Pe$, capped at 1")  # fmt: skip
     litho = st["delta_m_lithostatic_estimate"].values
-    ax.plot(rd, litho, "k-", lw=1.2, label="eq. (delta_m_Pe_eff): lithostatic")
+    ax.plot(rd, litho, "k-", lw=1.2, label="eq. (delta_m_Pe_eff): lithostatic estimate")
+    if "delta_m_lithostatic" in study and np.isfinite(study["delta_m_lithostatic"].values).any():
+        ax.plot(rd, study["delta_m_lithostatic"].values, "s", ms=3.5, mfc="none", mec="k",
+                ls="none", label="numerical, lithostatic pressure")  # fmt: skip
+        ax.plot(rd, study["delta_m_lithostatic_exact"].values, "--", color="0.35", lw=1.0,
+                label="exact steady, lithostatic")  # fmt: skip
     ax.plot(rd, st["delta_m_exact"].values, ":", color="tab:red", lw=2.0, label="exact steady")
     for ic, col in (("stable", "tab:blue"), ("unstable", "tab:green")):
         big = ic == "stable"

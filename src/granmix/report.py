@@ -215,6 +215,44 @@ def evaluate_claims(study: xr.Dataset) -> list[Claim]:
         )
     )
 
+    # 10b. the simulated lithostatic layer against the estimate (beyond the paper's runs)
+    if "delta_m_lithostatic" in study and np.isfinite(study["delta_m_lithostatic"].values).any():
+        sim = study["delta_m_lithostatic"].values
+        exact_l = study["delta_m_lithostatic_exact"].values
+        uni = _row(study, "delta_m", "stable")
+        above = (rd > rd[np.argmax(sim < 1)] - 1e-9) & np.isfinite(sim) & (sim < 1)
+        est_over = lith[above] / sim[above] - 1.0
+        corr = sim[above] / uni[above] - 1.0
+        sim_exact = np.nanmax(np.abs(sim[above] / exact_l[above] - 1.0))
+        med = float(np.median(np.abs(est_over)))
+        # est/sim = (2.634/Pe over the uniform-pressure numerics) x (the estimate's depth factor
+        # over the simulated lithostatic/uniform ratio)
+        base_f = float(np.median(const[above] / uni[above]))
+        depth_f = float(np.median((lith[above] / const[above]) / (sim[above] / uni[above])))
+        verdict = REPRODUCED if med <= 0.1 else PARTLY if med <= 0.3 else NOT
+        j2 = int(np.flatnonzero(np.isclose(rd, 2.0))[0])
+        claims.append(
+            Claim(
+                "lithostatic_simulated",
+                "with lithostatic pressure the mixing layer is given by eq. (delta_m_Pe_eff); "
+                "the correction to constant pressure is present but small",
+                f"simulated (nz = {study.attrs.get('lithostatic_nz', '?')}, {int(above.sum())} "
+                f"runs with delta_m < 1): delta_m = {sim[j2]:.4f} at R_d = 2 (estimate "
+                f"{lith[j2]:.4f}, uniform pressure {uni[j2]:.4f}); the estimate is "
+                f"{100 * np.min(est_over):+.0f} % to {100 * np.max(est_over):+.0f} % off the "
+                f"simulation (median |.| {100 * med:.0f} %); lithostatic/uniform - 1 = "
+                f"{100 * np.min(corr):+.0f} % to {100 * np.max(corr):+.0f} %; simulation vs "
+                f"exact steady state within {100 * sim_exact:.1f} %",
+                verdict,
+                f"the estimate is the constant-Pe result 2.634/Pe times a fixed depth factor: the "
+                f"first already over-estimates the uniform-pressure numerics (median factor "
+                f"{base_f:.3f}, row 8), and the depth factor evaluated at z = K, phi = 1/2 "
+                f"under-states the thinning (median factor {depth_f:.3f}); the exact steady state "
+                "under p ~ (1 - z) is separable (G(phi) = z0 + ln(1 - z)/beta), so the simulated "
+                "layer is checked against it, not against the estimate.",
+            )
+        )
+
     # 11. tau_m ~ Pe^-0.6 for both starts
     fits = {}
     for ic in ("stable", "unstable"):

@@ -6,6 +6,13 @@ from an unstable start for R_d = 1.1, ..., 3.2 (22 runs). :func:`paper_cases` li
 extrapolate tau_m (Richardson) and to show where nz = 250 is under-resolved. :func:`assemble_study`
 turns the finished runs into ``study.nc`` (dimensions ``ic`` x ``size_ratio``, NaN where the paper
 has no run).
+
+Beyond the paper's runs, :func:`lithostatic_cases` simulates the stable start under lithostatic
+pressure (p = rho_* Phi g h (1 - z_hat), ``pressure=lithostatic``) for every R_d, on
+``LITHOSTATIC_NZ_FACTOR`` x nz cells (the faces near the p = 0 top are upwind-blended, and the
+blended band is kappa_max dz/(2 beta) thick: at R_d = 5 it is 43 % of the layer on 250 cells, 11 %
+on 1000), so that Fig. 4C and the report can set the simulated lithostatic delta_m beside the
+paper's estimate eq. (delta_m_Pe_eff).
 """
 
 from __future__ import annotations
@@ -25,6 +32,8 @@ __all__ = [
     "PAPER_SIZE_RATIOS",
     "paper_cases",
     "convergence_cases",
+    "lithostatic_cases",
+    "LITHOSTATIC_NZ_FACTOR",
     "assemble_study",
     "study_key",
 ]
@@ -58,6 +67,22 @@ def convergence_cases(
     return paper_cases(2 * nz, solver, base)
 
 
+#: the lithostatic runs use this many times the study's nz
+LITHOSTATIC_NZ_FACTOR = 4
+
+
+def lithostatic_cases(
+    nz: int = 250, solver: Solver | None = None, base: Parameters | None = None
+) -> list[Case]:
+    """The stable-start runs under lithostatic pressure, one per R_d, on 4 nz cells."""
+    base = (base or Parameters()).replace(pressure="lithostatic")
+    solver = solver or Solver()
+    return [
+        Case(base.replace(size_ratio=float(r)), "stable", LITHOSTATIC_NZ_FACTOR * nz, solver)
+        for r in PAPER_SIZE_RATIOS["stable"]
+    ]
+
+
 def study_key(ds: xr.Dataset) -> tuple[str, float, int]:
     """(ic, R_d rounded to 1e-9, nz) of a run dataset."""
     return ds.attrs["ic"], round(float(ds.attrs["size_ratio"]), 9), int(ds.attrs["nz"])
@@ -89,10 +114,13 @@ def assemble_study(
     nz: int = 250,
     n_time: int = 400,
     params: Parameters | None = None,
+    lithostatic: Mapping[float, xr.Dataset] | None = None,
 ) -> xr.Dataset:
     """Build ``study.nc`` from the finished run datasets (keyed by :func:`study_key`).
 
-    Runs on 2 nz cells, when present, fill the ``*_fine`` variables of the convergence appendix.
+    Runs on 2 nz cells, when present, fill the ``*_fine`` variables of the convergence appendix;
+    ``lithostatic`` (R_d -> run of :func:`lithostatic_cases`) fills ``delta_m_lithostatic``,
+    ``delta_m_lithostatic_exact``, ``S_inf_lithostatic`` and ``S_inf_lithostatic_exact``.
     """
     params = params or Parameters()
     shape = (len(ICS), ALL_RD.size)
@@ -219,12 +247,38 @@ def assemble_study(
             "1",
             "phi_s(t_hat, z_hat) at R_d = 2 (linear in time between the run's samples)",
         )
+    lith_vars = {
+        "delta_m_lithostatic": "mixing-layer thickness / h under lithostatic pressure (numerical)",
+        "delta_m_lithostatic_exact": (
+            "mixing-layer thickness / h of the exact steady state under lithostatic pressure"
+        ),
+        "S_inf_lithostatic": "steady degree of segregation under lithostatic pressure (numerical)",
+        "S_inf_lithostatic_exact": (
+            "steady degree of segregation of the exact steady state under lithostatic pressure"
+        ),
+    }
+    source = {
+        "delta_m_lithostatic": "delta_m",
+        "delta_m_lithostatic_exact": "delta_m_exact",
+        "S_inf_lithostatic": "S_inf",
+        "S_inf_lithostatic_exact": "S_inf_exact",
+    }
+    lith_nz = set()
+    for name, long_name in lith_vars.items():
+        values = np.full(ALL_RD.size, np.nan)
+        for r, ds in (lithostatic or {}).items():
+            matches = np.flatnonzero(np.isclose(ALL_RD, r))
+            if matches.size == 1:
+                values[matches[0]] = float(ds[source[name]])
+                lith_nz.add(int(ds.attrs["nz"]))
+        data[name] = _var(("size_ratio",), values, "1", long_name)
     attrs = {
         "title": "granmix: the paper's 62-run study",
         "granmix_version": __version__,
         "nz": nz,
         "Pe_c": theory.PE_CRITICAL,
         "method": ",".join(sorted({str(ds.attrs["method"]) for ds in runs.values()})),
+        "lithostatic_nz": ",".join(str(n) for n in sorted(lith_nz)),
     }
     rc, rneg = theory.critical_size_ratio(params)
     attrs["R_c"], attrs["R_c_negative"] = rc, rneg

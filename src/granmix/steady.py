@@ -357,7 +357,10 @@ class SeparableSteadyState:
         n = int(min(max(4000, 40.0 * self._pe_max), 400_000))
         z = np.linspace(self.z_lo, top, n)
         d1, _, d3 = self._derivatives(z)
-        z_c = z[int(np.argmax(np.abs(d1)))]
+        j = int(np.argmax(np.abs(d1)))
+        if j in (0, z.size - 1):  # steepest at a wall: a boundary layer, the layer spans
+            return self.z_lo, 1.0, 1.0 - self.z_lo
+        z_c = z[j]
 
         def third(x: float) -> float:
             return float(self._derivatives(np.array([x]))[2][0])

@@ -21,7 +21,13 @@ from .config import RUN_KEYS, read_toml
 from .io import SCALAR_VARIABLES, write_netcdf
 from .params import ParameterError, Parameters
 from .report import render_report
-from .reproduce import assemble_study, convergence_cases, paper_cases, study_key
+from .reproduce import (
+    assemble_study,
+    convergence_cases,
+    lithostatic_cases,
+    paper_cases,
+    study_key,
+)
 from .solve import Solver
 from .study import Case, SweepResult, grid_cases, run_sweep
 
@@ -91,7 +97,8 @@ def reproduce(
     figures: bool = True,
     progress: bool = True,
 ) -> JobResult:
-    """Run the paper's 62 simulations (and the same on 2 nz cells for the convergence appendix).
+    """Run the paper's 62 simulations (and the same on 2 nz cells for the convergence appendix,
+    and the stable start under lithostatic pressure for every R_d on 4 nz cells).
 
     Writes ``study.nc``, ``summary.csv`` (the nz runs), ``report.md`` and, unless
     ``figures=False``, ``fig2`` ... ``fig5`` as PNG and PDF, into ``out``; the runs themselves go
@@ -99,13 +106,19 @@ def reproduce(
     """
     start = time.perf_counter()
     out = Path(out)
-    cases = paper_cases(nz) + convergence_cases(nz)
+    cases = paper_cases(nz) + convergence_cases(nz) + lithostatic_cases(nz)
     result = run_sweep(cases, out, workers=workers, scheduler=scheduler, progress=progress)
     datasets = result.datasets()
-    runs = {study_key(ds): ds for ds in datasets}
-    study = assemble_study(runs, nz=nz)
+    uniform = [ds for ds in datasets if ds.attrs.get("pressure", "uniform") == "uniform"]
+    lith = {
+        round(float(ds.attrs["size_ratio"]), 9): ds
+        for ds in datasets
+        if ds.attrs.get("pressure") == "lithostatic"
+    }
+    runs = {study_key(ds): ds for ds in uniform}
+    study = assemble_study(runs, nz=nz, lithostatic=lith)
     files = [write_netcdf(study, out / "study.nc")]
-    main_runs = [ds for ds in datasets if int(ds.attrs["nz"]) == nz]
+    main_runs = [ds for ds in uniform if int(ds.attrs["nz"]) == nz]
     _write_csv(out / "summary.csv", _summary_rows(main_runs))
     files.append(out / "summary.csv")
     if figures:

@@ -209,9 +209,10 @@ def tau_max_mixing(
     output built from exact rates (the variance budget), not from differencing.
 
     - ``ic="unstable"``: the time of the minimum of S (maximum of M). NaN if the minimum is not
-      a transient one (it lies at the end of the record: S decreases all the way to steady state).
+      a transient one (it lies at the end of the record: S decreases all the way to steady state;
+      or at the start: S never decreases, e.g. a static layer).
     - ``ic="stable"``: the first time M >= ``fraction`` * M_inf, with M_inf = 1 - ``S_inf`` (the
-      paper's 99 % criterion). NaN if not reached or if S_inf is not known.
+      paper's 99 % criterion). NaN if not reached, if S_inf is not known, or if M_inf = 0.
     - ``ic="user"`` (a user-supplied start): as ``unstable``, the time of a transient minimum
       of S; NaN if S has none.
     - ``ic="mixed"``: NaN (a mixed start is most mixed at t = 0).
@@ -226,7 +227,7 @@ def tau_max_mixing(
 
     if ic in ("unstable", "user"):
         k = int(np.argmin(S))
-        if k == S.size - 1:
+        if k == S.size - 1 or k == 0:  # no transient minimum (k = 0: S never fell, nothing moved)
             return float("nan")
         best = (t[k], S[k])
         for lo in (k - 1, k):
@@ -236,8 +237,8 @@ def tau_max_mixing(
                     best = cand
         return float(best[0])
     if ic == "stable":
-        if S_inf is None or not np.isfinite(S_inf):
-            return float("nan")
+        if S_inf is None or not np.isfinite(S_inf) or S_inf >= 1.0:
+            return float("nan")  # unknown, or nothing mixes (M_inf = 0)
         target = 1.0 - fraction * (1.0 - S_inf)  # M >= f M_inf  <=>  S <= target
         hit = np.flatnonzero(S <= target)
         if hit.size == 0:

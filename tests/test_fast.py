@@ -5,6 +5,7 @@ import pytest
 
 from granmix import (
     Grid,
+    ParameterError,
     Parameters,
     SegregationModel,
     Solver,
@@ -130,3 +131,36 @@ def test_steady_batch_matches_exact_steady_state(rng):
         assert float(ds["S_inf"][i]) == pytest.approx(ex.S_inf, abs=1e-12)
         assert float(ds["delta_m"][i]) == pytest.approx(ex.mixing_layer()[2], abs=1e-12)
         np.testing.assert_allclose(ds["phi_s"][i], ex.profile(ds["z_hat"].values), atol=1e-12)
+
+
+def test_steady_batch_covers_every_pressure_and_closure():
+    from granmix.model import required_nz
+
+    ps = [
+        Parameters(size_ratio=r, pressure=pr, closure=c)
+        for r, c in ((2.0, "trewhela2021"), (2.0, "constant"), (1.3, "schlick2015"))
+        for pr in ("uniform", "overburden", "lithostatic")
+    ]
+    ds = steady_batch(ps, nz=300)
+    for i, p in enumerate(ps):
+        run = simulate(p, ic="stable", nz=required_nz(p, 300))
+        assert float(ds["S_inf"][i]) == pytest.approx(run.S_inf_exact, rel=1e-10)
+        assert float(ds["delta_m"][i]) == pytest.approx(run.delta_m_exact, rel=1e-10)
+        assert float(ds["S_inf"][i]) == pytest.approx(run.S_inf, abs=2e-3)  # and the run agrees
+
+
+def test_steady_batch_refuses_a_static_base():
+    with pytest.raises(ParameterError, match="static base"):
+        steady_batch([Parameters(pressure="overburden", shear="mu_i")])
+
+
+def test_batch_with_profiles_matches_single_runs():
+    ps = [
+        Parameters(pressure="overburden", shear="mu_i"),
+        Parameters(pressure="lithostatic", shear="band"),
+    ]
+    ds = simulate_batch(ps, ic="mixed")
+    for i, p in enumerate(ps):
+        run = simulate(p, ic="mixed")
+        assert float(ds["delta_m"][i]) == pytest.approx(run.delta_m, rel=1e-6)
+        assert float(ds["S_inf"][i]) == pytest.approx(run.S_inf, rel=1e-6)

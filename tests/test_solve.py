@@ -134,3 +134,23 @@ def test_bad_solver_settings(kwargs, message):
 def test_bad_run_settings(kwargs, message):
     with pytest.raises(ParameterError, match=message):
         simulate(Parameters(), **kwargs)
+
+
+def test_dense_output_stays_in_bounds_and_keeps_still_cells():
+    from granmix.solve import hermite_states
+
+    t_nodes = np.array([0.0, 1.0])
+    # cell 0 rises to 1 with a steep start (the cubic would overshoot 1); cell 1 never moves
+    y = np.array([[0.5, 0.3], [1.0, 0.3]])
+    f = np.array([[3.0, 0.0], [0.0, 0.0]])
+    t = np.linspace(0.0, 1.0, 11)
+    out = hermite_states(t_nodes, y, f, t)
+    assert out.max() <= 1.0 + 1e-12 and out.min() >= 0.0
+    np.testing.assert_array_equal(out[:, 1], 0.3)  # bit for bit
+    # where the cubic stays in bounds it is used (third-order accurate); where it would
+    # overshoot, the sample is pulled onto the bound (the largest in-bounds blend with the chord)
+    cubic = 0.5 + (3 * t**2 - 2 * t**3) * 0.5 + 3.0 * t * (1 - t) ** 2
+    inside = cubic <= 1.0
+    assert inside.any() and (~inside).any()
+    np.testing.assert_allclose(out[inside, 0], cubic[inside], rtol=1e-14)
+    np.testing.assert_allclose(out[~inside, 0], 1.0 + 1e-12, rtol=1e-14)

@@ -18,10 +18,10 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from . import __version__
-from .diagnostics import hermite_eval, mixing_layer, tau_max_mixing
+from .diagnostics import hermite_eval, mixing_layer_above, tau_max_mixing
 from .grid import Grid
 from .initial import initial_profile
-from .model import SegregationModel
+from .model import SegregationModel, static_cells
 from .params import ParameterError, Parameters
 from .solve import Solver
 
@@ -124,7 +124,7 @@ def simulate_batch(
             S[i] = hermite_eval(t_rec * scale, s_rec, ds_rec / scale, t_out, dds_rec / scale**2)
             final[i] = res["y"][j]
             out["S_inf"][i] = s_rec[-1]
-            out["delta_m"][i] = mixing_layer(final[i])[2]
+            out["delta_m"][i] = mixing_layer_above(final[i], static_cells(m))[2]
             tau = tau_max_mixing(t_rec, s_rec, ds_rec, ics[i], s_rec[-1], d2S_dt2=dds_rec)
             out["tau_m_diff"][i], out["tau_m_hat"][i] = tau, tau * per[j]
             out["t_steady_diff"][i] = t_rec[-1]
@@ -248,17 +248,57 @@ def _mixing_layer_batch(a: Array, b: Array, z0: Array, phi0: Array, phi1: Array)
     return edges[1] - edges[0]
 
 
+def _closed_form_case(c) -> bool:
+    return (
+        c.name in ("trewhela2021", "constant")
+        and (c.params.pressure == "uniform")
+        and float(getattr(c.shear_profile, "z_yield", 0.0)) == 0.0
+    )
+
+
 def steady_batch(params: Sequence[Parameters], nz: int = 250) -> xr.Dataset:
-    """Exact steady states of many parameter sets (uniform pressure), without time stepping.
+    """Exact steady states of many parameter sets, without time stepping.
 
     Returns ``Pe``, ``S_inf`` (exact), ``delta_m`` (exact curvature edges, wall rule) and the
     profile ``phi_s(case, z_hat)`` at the cell centres of an nz grid. R_d = 1 gives the uniform
-    profile, S_inf = 0, delta_m = 1.
+    profile, S_inf = 0, delta_m = 1. Cases of the a + b (1 - phi) closures at uniform pressure
+    are solved together, vectorised; the others (depth-dependent pressure, ``schlick2015``) one
+    by one with :class:`~granmix.steady.SeparableSteadyState`. ``shear=mu_i`` with a static base
+    is refused: its steady state depends on the initial state (use :func:`simulate_batch`).
     """
     from .closures import make_closure
+    from .steady import exact_steady_state
 
     params = list(params)
     closures = [make_closure(p) for p in params]
+    fast = [i for i, c in enumerate(closures) if _closed_form_case(c)]
+    if len(fast) == len(params):
+        return _steady_batch_closed(params, closures, nz)
+    zc = Grid(nz).centres
+    pe = np.array([c.Pe for c in closures])
+    s_inf, delta = np.full(len(params), np.nan), np.full(len(params), np.nan)
+    profile = np.full((len(params), nz), np.nan)
+    if fast:
+        part = _steady_batch_closed([params[i] for i in fast], [closures[i] for i in fast], nz)
+        s_inf[fast], delta[fast] = part["S_inf"].values, part["delta_m"].values
+        profile[fast] = part["phi_s"].values
+    for i, c in enumerate(closures):
+        if i in fast:
+            continue
+        if float(getattr(c.shear_profile, "z_yield", 0.0)) > 0.0:
+            raise ParameterError(
+                f"case {i}: shear=mu_i leaves a static base, so its steady state depends on the "
+                "initial state; use simulate_batch"
+            )
+        ex = exact_steady_state(c)
+        if ex is None:
+            s_inf[i], delta[i], profile[i] = 0.0, 1.0, c.params.small_fraction
+        else:
+            s_inf[i], delta[i], profile[i] = ex.S_inf, ex.mixing_layer()[2], ex.profile(zc)
+    return _steady_dataset(params, pe, s_inf, delta, profile, zc)
+
+
+def _steady_batch_closed(params: list[Parameters], closures: list, nz: int) -> xr.Dataset:
     ab = np.array([c.peclet_coefficients() for c in closures])
     a, b = ab[:, 0], ab[:, 1]
     k = np.array([p.small_fraction for p in params])
@@ -316,6 +356,10 @@ def steady_batch(params: Sequence[Parameters], nz: int = 250) -> xr.Dataset:
     s_inf = np.where(seg, 1.0 - mixed / (k * (1.0 - k)), 0.0)
     delta = np.where(seg, _mixing_layer_batch(aa, bb, z0, phi0, phi1), 1.0)
     pe = np.array([c.Pe for c in closures])
+    return _steady_dataset(params, pe, s_inf, delta, profile, zc)
+
+
+def _steady_dataset(params, pe, s_inf, delta, profile, zc) -> xr.Dataset:
     return xr.Dataset(
         {
             "Pe": ("case", pe, {"units": "1", "long_name": "Peclet number at phi_s = K"}),

@@ -135,6 +135,10 @@ def run(
         phi0 = settings.get("initial_profile")
     if phi0 is not None and ic is not None:
         raise ParameterError("give either --ic or an initial profile, not both")
+    if "ic" in settings and "initial_profile" in settings:
+        raise ParameterError(
+            f"config {str(config)!r} sets both ic and initial_profile; keep one of them"
+        )
     ic = ic or settings.get("ic", "stable")
     if ic not in INITIAL_CONDITIONS:
         raise ParameterError(

@@ -130,6 +130,26 @@ def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, 
     return z1, z2, z2 - z1
 
 
+def mixing_layer_above(phi: ArrayLike, n_static: int) -> tuple[float, float, float]:
+    """:func:`mixing_layer` of the cells above a static base of ``n_static`` cells.
+
+    The base (``shear=mu_i`` below its yield surface) keeps its initial state, and the jump at the
+    yield surface is not a mixing layer: the curvature method is applied to the flowing cells,
+    with the yield face as their bottom wall; edges are returned in z_hat of the whole layer.
+    NaN if fewer than 5 cells flow.
+    """
+    phi = np.asarray(phi, dtype=float)
+    if n_static == 0:
+        return mixing_layer(phi)
+    n = phi.size
+    if n - n_static < 5:
+        return (float("nan"),) * 3
+    z1, z2, _ = mixing_layer(phi[n_static:])
+    base, span = n_static / n, 1.0 - n_static / n
+    z1, z2 = base + span * z1, base + span * z2
+    return z1, z2, z2 - z1
+
+
 def hermite(
     t0: float,
     t1: float,

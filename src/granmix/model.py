@@ -46,7 +46,7 @@ from .grid import Grid
 from .params import ParameterError, Parameters
 from .profiles import ShearData
 
-__all__ = ["SegregationModel", "CELL_PECLET_LIMIT", "required_nz"]
+__all__ = ["SegregationModel", "CELL_PECLET_LIMIT", "required_nz", "static_cells"]
 
 Array = NDArray[np.float64]
 
@@ -197,3 +197,11 @@ class SegregationModel:
     def t_hat_per_t_diff(self) -> float:
         """t_hat / t_D = h f_ref / D_ref = Pe(K) (zero when R_d = 1)."""
         return self.closure.f_ref * self.params.layer_height / self.D_ref
+
+
+def static_cells(model: SegregationModel) -> int:
+    """Cells at the base that never move: every face below them has zero shear rate
+    (``shear=mu_i`` below its yield surface); 0 when the whole layer flows."""
+    gdot = model.closure.shear_rate(model.grid.interior_faces)
+    moving = np.flatnonzero(gdot > 0)
+    return int(moving[0]) if moving.size else model.grid.nz

@@ -156,10 +156,27 @@ class BandShear(ShearProfile):
     """Exponential shear band below the top wall, gdot = C exp(-(h - z)/lambda).
 
     C = u0 / [lambda (1 - exp(-h/lambda))] so that int_0^h gdot dz = u0; lambda is
-    ``shear_band_width`` [m]. lambda >> h tends to uniform shear.
+    ``shear_band_width`` [m], at least a large-grain diameter and h/700 (below that
+    exp(-h/lambda) underflows and the lower layer is no longer sheared). lambda >> h tends to
+    uniform shear.
     """
 
     name = "band"
+
+    def __init__(self, params: Parameters) -> None:
+        super().__init__(params)
+        lam, h = params.shear_band_width, params.layer_height
+        if lam < params.d_large:
+            raise ParameterError(
+                f"shear_band_width={lam:g} m is narrower than a large grain (d_large="
+                f"{params.d_large:g} m): a continuum shear band is at least a grain wide"
+            )
+        if h / lam > 700.0:
+            raise ParameterError(
+                f"shear_band_width={lam:g} m is below h/700 = {h / 700:.3g} m: the shear rate "
+                "would underflow to zero in the lower layer, which is then static, not sheared "
+                "(for a static base use shear=mu_i)"
+            )
 
     def __call__(self, z_hat: ArrayLike) -> Array:
         p = self.params

@@ -21,13 +21,13 @@ from numpy.typing import ArrayLike, NDArray
 from . import theory
 from .diagnostics import (
     degree_of_segregation,
-    mixing_layer,
+    mixing_layer_above,
     tau_max_mixing,
     variance_budget,
 )
 from .grid import Grid
 from .initial import check_initial_profile, initial_profile
-from .model import SegregationModel, required_nz
+from .model import SegregationModel, required_nz, static_cells
 from .params import ParameterError, Parameters
 from .profiles import ShearData
 from .solve import Solver, Trajectory, integrate
@@ -160,9 +160,7 @@ class Run:
     def static_cells(self) -> int:
         """Number of cells at the base that never move (``shear=mu_i`` below its yield
         surface: every face under them has zero shear rate); 0 when the whole layer flows."""
-        gdot = self.model.closure.shear_rate(self.grid.interior_faces)
-        moving = np.flatnonzero(gdot > 0)
-        return int(moving[0]) if moving.size else self.grid.nz
+        return static_cells(self.model)
 
     @cached_property
     def mixing_layer(self) -> tuple[float, float, float]:
@@ -174,15 +172,7 @@ class Run:
         """
         if not self.steady:
             return (float("nan"),) * 3
-        n0 = self.static_cells
-        if n0 == 0:
-            return mixing_layer(self.phi_final)
-        if self.grid.nz - n0 < 5:
-            return (float("nan"),) * 3
-        z1, z2, _ = mixing_layer(self.phi_final[n0:])
-        base, span = n0 * self.grid.dz, 1.0 - n0 * self.grid.dz
-        z1, z2 = base + span * z1, base + span * z2
-        return z1, z2, z2 - z1
+        return mixing_layer_above(self.phi_final, self.static_cells)
 
     @property
     def delta_m(self) -> float:

@@ -21,7 +21,10 @@ c. **no-diffusion limit** (constant closure with the diffusivity coefficient ``A
    limit gives ~0);
 d. **mass**: max |mean(phi) - K| over the samples of runs at R_d = 2 and 3 from both starts
    (and of the runs of c), tolerance 1e-12;
-e. **bounds**: 0 <= phi <= 1 to 1e-10 in the same runs.
+e. **bounds**: 0 <= phi <= 1 to 1e-10 in the same runs;
+f. **models beyond the paper**: every closure x pressure model (uniform, overburden,
+   lithostatic) against its exact separable steady state (:mod:`granmix.steady`) on two grids,
+   measured order >= 1.8, with mass and bounds as in d, e.
 
 Run it as ``python -m granmix.verify`` (``--quick`` for the cheaper set); the exit code is 0 when
 every check passed and 1 otherwise.  The full set takes a few seconds once numba's compile cache
@@ -156,10 +159,7 @@ def exact_cell_averages(exact: ExactSteadyState, nz: int, n_gauss: int = 8) -> A
     numpy.ndarray
         The ``nz`` cell averages.
     """
-    x, w = np.polynomial.legendre.leggauss(n_gauss)
-    left = np.arange(nz)[:, None] / nz
-    z = left + 0.5 * (x + 1.0) / nz
-    return exact.profile(z.ravel()).reshape(nz, n_gauss) @ (0.5 * w)
+    return exact.cell_averages(nz, n_gauss)
 
 
 def _timed(fn: Callable[[], object]) -> tuple[object, float]:
@@ -454,6 +454,49 @@ def check_bounds_and_mass(
     ]
 
 
+# --------------------------------------------------------------------------------------------- f
+def check_models(factors: Sequence[int] = (1, 2)) -> list[Check]:
+    """Check f: every closure x pressure model against its exact (separable) steady state.
+
+    For each pair, the unstable start is run to steady state on n0 x ``factors`` cells (n0 =
+    :func:`~granmix.model.required_nz`, >= 250) and compared with the exact cell averages; the row
+    is the measured order (>= 1.8 to pass, with mass drift <= 1e-12 and bounds to 1e-10 in the
+    same runs). R_d = 2, except R_d = 1.3 for ``schlick2015`` (whose Pe is ~945 at R_d = 2).
+    """
+    from .closures import CLOSURE_REGISTRY
+    from .model import required_nz
+    from .params import PRESSURES
+
+    checks = []
+    for closure in CLOSURE_REGISTRY:
+        r = 1.3 if closure == "schlick2015" else 2.0
+        for pressure in PRESSURES:
+            start = time.perf_counter()
+            p = Parameters(size_ratio=r, closure=closure, pressure=pressure)
+            n0 = required_nz(p)
+            nzs = [f * n0 for f in factors]
+            runs = [simulate(p, ic="unstable", nz=nz) for nz in nzs]
+            errors = [float(np.max(np.abs(x.phi_final - x.exact.cell_averages(x.grid.nz))))
+                      for x in runs]  # fmt: skip
+            drift = max(x.mass_drift for x in runs)
+            bound = max(max(-float(x.phi.min()), float(x.phi.max()) - 1.0) for x in runs)
+            order = measured_order(nzs, errors)
+            ok = all(x.steady for x in runs) and order >= MIN_ORDER
+            ok = ok and drift <= MASS_TOL and bound <= BOUNDS_TOL
+            checks.append(
+                Check(
+                    f"f. {closure} {pressure}",
+                    f"steady order vs exact, nz={','.join(map(str, nzs))}",
+                    order,
+                    f">= {MIN_ORDER} (errors {', '.join(f'{e:.2e}' for e in errors)}; "
+                    f"mass {drift:.0e}, bounds {max(0.0, bound):.0e})",
+                    bool(ok),
+                    time.perf_counter() - start,
+                )
+            )
+    return checks
+
+
 # ---------------------------------------------------------------------------------------- driver
 def run_checks(quick: bool = False) -> list[Check]:
     """Run all the checks.
@@ -467,7 +510,7 @@ def run_checks(quick: bool = False) -> list[Check]:
     Returns
     -------
     list of Check
-        The rows of the table, in order a to e.
+        The rows of the table, in order a to f.
     """
     if quick:
         a, runs_a = check_steady_state(nzs=(125, 250))
@@ -479,7 +522,7 @@ def run_checks(quick: bool = False) -> list[Check]:
     de = check_bounds_and_mass(
         ics=("unstable",) if quick else ("stable", "unstable"), extra_runs=runs_b + runs_c
     )
-    return a + b + c + de
+    return a + b + c + de + check_models()
 
 
 def format_table(checks: Sequence[Check]) -> str:

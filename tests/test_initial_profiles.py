@@ -73,7 +73,8 @@ def test_user_profile_with_explicit_nz_and_profiles(rng):
     assert run.ic == "user" and run.mass_drift <= 1e-12
     ref = simulate(
         Parameters(pressure="overburden", shear="band", small_fraction=float(np.mean(phi0))),
-        ic="stable", nz=64,
+        ic="stable",
+        nz=64,
     )
     np.testing.assert_allclose(run.phi_final, ref.phi_final, atol=1e-6)
 

@@ -110,8 +110,11 @@ def mu_i_reference(p):
         return p.layer_height * quad(f, zy, 1.0, epsabs=0.0, epsrel=1e-11, limit=200)[0]
 
     tau = brentq(
-        lambda t: speed(t) - p.u0, p.mu1 * p.p0 * (1 + 1e-3), p.mu2 * p.p0 * (1 - 1e-4),
-        xtol=1e-13, rtol=1e-14,
+        lambda t: speed(t) - p.u0,
+        p.mu1 * p.p0 * (1 + 1e-3),
+        p.mu2 * p.p0 * (1 - 1e-4),
+        xtol=1e-13,
+        rtol=1e-14,
     )
     return tau, z_yield(tau), lambda z: rate(tau, z)
 
@@ -321,8 +324,9 @@ def test_mu_i_static_base_keeps_initial_values(rng):
     z_y = run.model.closure.shear_profile.z_yield
     # the first interior face above z_y (face j at (j+1)/nz) is the first that moves
     assert n0 == math.floor(z_y * nz) and 0 < n0 < nz
-    np.testing.assert_allclose(run.phi[:, :n0], np.broadcast_to(phi0[:n0], (run.phi.shape[0], n0)),
-                               rtol=0, atol=4e-16)
+    np.testing.assert_allclose(
+        run.phi[:, :n0], np.broadcast_to(phi0[:n0], (run.phi.shape[0], n0)), rtol=0, atol=4e-16
+    )
     np.testing.assert_array_equal(run.phi_final[:n0], phi0[:n0])
     assert np.max(np.abs(run.phi[-1, n0:] - phi0[n0:])) > 0.1  # the rest did move
     ds = run.to_dataset()
@@ -359,8 +363,7 @@ def test_mu_i_yield_on_a_face_converges_at_second_order():
     # choose u0 so that z_y sits (1e-7 above) a face of every grid: then the discrete and exact
     # flowing regions coincide; measured orders 2.00, 2.00 (nz = 50/100/200)
     base = BASE.replace(pressure="overburden", shear="mu_i")
-    u0 = brentq(lambda u: make_shear(base.replace(u0=u)).z_yield - (0.64 + 1e-7), 3, 30,
-                xtol=1e-14)
+    u0 = brentq(lambda u: make_shear(base.replace(u0=u)).z_yield - (0.64 + 1e-7), 3, 30, xtol=1e-14)
     p = base.replace(u0=u0)
     errs = []
     for nz in (50, 100, 200):
@@ -490,8 +493,21 @@ def test_cli_profiles_run(tmp_path, capsys):
     f.write_text("".join(f"{a:.10g}, {1 + 20 * a:.10g}\n" for a in z))
     out = tmp_path / "r.nc"
     with pytest.raises(SystemExit) as exc:
-        main(["run", "--param", "shear=profile", "--param", "pressure=overburden",
-              "--shear-profile", str(f), "--nz", "60", "--out", str(out)])
+        main(
+            [
+                "run",
+                "--param",
+                "shear=profile",
+                "--param",
+                "pressure=overburden",
+                "--shear-profile",
+                str(f),
+                "--nz",
+                "60",
+                "--out",
+                str(out),
+            ]
+        )
     assert exc.value.code == 0, capsys.readouterr().err
     ds = open_dataset(out)
     assert ds.attrs["shear"] == "profile" and ds.attrs["pressure"] == "overburden"
@@ -499,8 +515,11 @@ def test_cli_profiles_run(tmp_path, capsys):
     # linear profile 1 + 20 z rescaled to int = u0: gdot(z) = u0 (1 + 20 z)/(h + 10 h^2)
     zc = ds["z"].values
     np.testing.assert_allclose(gd, BASE.u0 * (1 + 20 * zc) / (H + 10 * H**2), rtol=1e-8)
-    np.testing.assert_allclose(ds["pressure"].values, make_pressure(
-        BASE.replace(pressure="overburden"))(zc / H), rtol=1e-12)
+    np.testing.assert_allclose(
+        ds["pressure"].values,
+        make_pressure(BASE.replace(pressure="overburden"))(zc / H),
+        rtol=1e-12,
+    )
 
 
 @pytest.mark.parametrize(

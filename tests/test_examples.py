@@ -32,3 +32,16 @@ def test_custom_sweep(tmp_path):
     assert len(lines) == 6
     again = run("custom_sweep.py", str(tmp_path / "s"), cwd=tmp_path)
     assert "6 already finished" in again
+
+
+def test_beyond_the_paper(tmp_path):
+    out = run("beyond_the_paper.py", str(tmp_path), cwd=tmp_path)
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.split()}
+    # numerical and exact S_inf agree for every pressure model; shear leaves S_inf unchanged
+    for pressure in ("uniform", "overburden", "lithostatic"):
+        row = rows[f"pressure={pressure}"]
+        assert abs(float(row[1]) - float(row[2].strip("()"))) < 1e-4
+    s_inf = {float(rows[f"shear={sh}"][2]) for sh in ("uniform", "band", "mu_i")}
+    assert max(s_inf) - min(s_inf) < 1e-6
+    assert float(rows["shear=band"][1]) > 1.5 * float(rows["shear=uniform"][1])
+    assert (tmp_path / "beyond_the_paper.png").exists()

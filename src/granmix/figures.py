@@ -235,17 +235,18 @@ def _fig4(study: xr.Dataset) -> Figure:
                 ls="none", label="numerical, lithostatic pressure")  # fmt: skip
         ax.plot(rd, study["delta_m_lithostatic_exact"].values, "--", color="0.35", lw=1.0,
                 label="exact steady, lithostatic")  # fmt: skip
-    ax.plot(rd, st["delta_m_exact"].values, ":", color="tab:red", lw=2.0, label="exact steady")
+    ax.plot(rd, st["delta_m_exact"].values, ":", color="tab:red", lw=2.0,
+            label="exact steady, uniform pressure")  # fmt: skip
     for ic, col in (("stable", "tab:blue"), ("unstable", "tab:green")):
         big = ic == "stable"
         mk = {"ms": 6 if big else 3.5, "mfc": "none" if big else col, "mec": col, "ls": "none"}
         dm = study["delta_m"].sel(ic=ic).values
         ax.plot(rd, dm, IC_MARKERS[ic], **mk, label=f"numerical, {ic} start")
     ax.axvline(rc, color="k", ls="-.", lw=1.0, label=f"$R_c$ = {rc:.2f}")
-    ax.set(yscale="log", ylim=(2e-3, 1.6), xlabel=RD_LABEL)
+    ax.set(yscale="log", ylim=(3e-4, 1.6), xlabel=RD_LABEL)  # room for the legend
     ax.set_ylabel(r"mixing-layer thickness $\hat\delta_m$ (nondim.), log scale")
-    ax.legend(loc="lower left", fontsize=8)
-    ins = ax.inset_axes([0.56, 0.56, 0.41, 0.40])
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.85)
+    ins = ax.inset_axes([0.62, 0.68, 0.35, 0.29])
     ins.plot(rd, st["Pe"].values, "k-", lw=1.2)
     ins.axhline(theory.PE_CRITICAL, color="0.4", ls=":", lw=1)
     ins.text(0.95, 0.12, "$Pe_c$", fontsize=8, ha="right", transform=ins.transAxes)

@@ -20,17 +20,38 @@ def _time_axis(ds: xr.Dataset) -> tuple[np.ndarray, str]:
     return ds["t_diff"].values, r"$t\,D_{sl}(K)/h^2$"
 
 
+def _profiles_panel(ax, ds: xr.Dataset) -> None:
+    zh = ds["z_hat"].values
+    mean_rate = ds.attrs["shear_rate_per_s"]
+    ax.plot(
+        ds["shear_rate"].values / mean_rate, zh, label=f"shear rate / (u0/h) ({ds.attrs['shear']})"
+    )
+    ax.plot(ds["pressure"].values / ds.attrs["p0"], zh, label=f"p / p0 ({ds.attrs['pressure']})")
+    ax.set(xlabel="relative to the reference", ylabel=r"$\hat z$", ylim=(0, 1), title="profiles")
+    ax.set_xscale("symlog", linthresh=1e-2)
+    ax.set_xlim(left=0.0)
+    ax.legend(fontsize=8, loc="best")
+
+
 def plot_run(ds: xr.Dataset, path: str | os.PathLike) -> None:
-    """Three panels of one run: phi_s(t, z) map, S and M against time, final vs exact profile."""
+    """Panels of one run: phi_s(t, z) map, S and M against time, final vs exact profile, and
+    (when they are not uniform) the pressure and shear-rate profiles."""
     t, tlabel = _time_axis(ds)
     zh = ds["z_hat"].values
+    profiles = "pressure" in ds and (
+        ds.attrs.get("pressure", "uniform") != "uniform"
+        or ds.attrs.get("shear", "uniform") != "uniform"
+    )
+    widths = [1.6, 1.1, 0.9] + ([0.9] if profiles else [])
     fig, axes = plt.subplots(
         1,
-        3,
-        figsize=(13, 4),
+        len(widths),
+        figsize=(13 + 3.5 * profiles, 4),
         constrained_layout=True,
-        gridspec_kw={"width_ratios": [1.6, 1.1, 0.9]},
+        gridspec_kw={"width_ratios": widths},
     )
+    if profiles:
+        _profiles_panel(axes[3], ds)
     ax = axes[0]
     mesh = ax.pcolormesh(
         t,

@@ -77,6 +77,8 @@ def main() -> None:
     k = fast._K
     cps, dinvs = np.empty((k, n - 1)), np.empty((k, n))
     t_fac = per_call(_loop_factor, 1e-3, lo, ma, up, cps, dinvs)
+    cp[:], dinv[:] = cps[0], dinvs[0]  # a real factorisation (uninitialised memory can hold
+    # denormals or NaNs, which slow the arithmetic down)
     t_sol = per_call(_loop_solve, 1e-3, lo, cp, dinv, out, np.empty(n))
     n_rhs, n_sol = k * (k - 1) // 2 + 1, k * (k + 1) // 2
     floor = n_rhs * t_rhs + t_jac + t_fac + n_sol * t_sol

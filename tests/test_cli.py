@@ -241,3 +241,34 @@ def test_bad_reproduce_input(args, message, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
     assert not out.exists()
+
+
+def test_verify_command_prints_the_table_and_exits_zero():
+    proc = granmix("verify", "--quick")
+    assert proc.returncode == 0, proc.stderr
+    assert "PASS" in proc.stdout and "FAIL" not in proc.stdout
+    assert "checks passed (all passed)" in proc.stdout
+    for letter in "abcdef":
+        assert f"\n{letter}. " in proc.stdout
+
+
+def test_run_file_has_the_profiles(tmp_path):
+    out = tmp_path / "r.nc"
+    proc = granmix(
+        "run", "--param", "pressure=lithostatic", "--param", "shear=band", "--out", str(out)
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "pressure=lithostatic shear=band" in proc.stdout
+    ds = open_dataset(out)
+    assert ds.attrs["pressure"] == "lithostatic" and ds.attrs["shear"] == "band"
+    assert ds["pressure"].attrs["units"] == "Pa" and ds["shear_rate"].attrs["units"] == "s-1"
+    assert ds.attrs["upwind_faces"] > 0 and ds.attrs["static_cells"] == 0
+    # the file's profiles are the model's: p = rho Phi g (h - z), and int gdot dz = u0
+    p = Parameters()
+    np.testing.assert_allclose(
+        ds["pressure"].values, p.rho_grain * p.phi_solid * p.g * (p.layer_height - ds["z"].values)
+    )
+    assert np.sum(ds["shear_rate"].values) * p.layer_height / ds.sizes["z"] == pytest.approx(
+        p.u0, rel=1e-4
+    )
+    assert np.all(np.isfinite(ds["phi_s"].values))

@@ -292,10 +292,12 @@ class Schlick2015(Closure):
     f_sl phi_s (1 - phi_s) of Section 2: the model of Fan, Schlick, Umbanhowar, Ottino &
     Lueptow (2014, J. Fluid Mech. 741, 252-279), with the segregation coefficient
     S = C_s d_s ln(d_l/d_s) of Schlick, Fan, Isner, Umbanhowar, Ottino & Lueptow (2015, AIChE J.
-    61, 1524-1534), who fitted C_s = 0.26 to DEM of heap flows (``Parameters.C_s``).
-    The diffusivity has the same form as Fan et al. (2014), who measured a coefficient of 0.042 in
-    DEM; granmix uses the shared ``A`` (Table 1: 0.108, Utter & Behringer 2004) so that switching
-    closures changes only the segregation velocity; set ``A=0.042`` for their pairing.
+    61, 1524-1534), fitted there to DEM of heap flows of glass beads; the default
+    ``Parameters.C_s = 0.26`` is the value quoted for that fit (it was not re-derived or checked
+    against the source here: set ``C_s`` for your material). The diffusivity has the same form as
+    in Fan et al. (2014), whose DEM coefficient (about 0.042, likewise quoted, not re-derived) is
+    not used: granmix keeps the shared ``A`` (Table 1: 0.108, Utter & Behringer 2004) so that
+    switching closures changes only the segregation velocity; set ``A`` to pair them.
 
     f_sl does not depend on pressure, so Pe = h C_s d_s ln R_d / (A dbar^2) is the same for every
     pressure profile (m = 0), and it is large for the paper's layer (h is ~640 d_l): about 945 at

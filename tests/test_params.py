@@ -171,3 +171,12 @@ def test_choices_from_strings():
 def test_small_fraction_outside_unit_interval_rejected(k):
     with pytest.raises(ParameterError, match="small_fraction"):
         Parameters(small_fraction=k)
+
+
+@pytest.mark.parametrize("closure", list(CLOSURE_REGISTRY))
+@pytest.mark.parametrize("k", [0.5, 0.3])
+def test_critical_size_ratio_gives_pe_c_for_every_closure(closure, k):
+    p = Parameters(closure=closure, small_fraction=k)
+    rc, _ = theory.critical_size_ratio(p)
+    assert rc > 1.0
+    assert make_closure(p.replace(size_ratio=rc)).Pe == pytest.approx(theory.PE_CRITICAL, rel=1e-9)

@@ -212,19 +212,20 @@ def theory_cmd(size_ratio, params, config) -> None:
             "state, so the exact steady values depend on the start: see granmix run"
         )
         s_exact = d_exact = float("nan")
+    rc_note = "eq. (Rc)" if p.closure in ("trewhela2021", "constant") else "Pe(K; R_c) = Pe_c"
     rows = [
         ("size_ratio", p.size_ratio, "R_d"),
         ("h", p.layer_height, "layer height [m]"),
-        ("Pe", pe, "eq. (Peclet) at phi_s = K"),
+        ("Pe", pe, f"eq. (Peclet) at phi_s = K, p = p0 ({p.closure})"),
         ("Pe_c", theory.PE_CRITICAL, "2 ln(2+sqrt3)"),
-        ("R_c", rc, "eq. (Rc), physical root"),
-        ("R_c_negative", rc_neg, "eq. (Rc), unphysical root"),
+        ("R_c", rc, f"{rc_note}, physical root"),
+        ("R_c_negative", rc_neg, f"{rc_note}, unphysical root"),
         (
             "S_inf_theory",
             theory.segregation_steady_logistic(pe, p.small_fraction),
             "eq. (SPe), logistic",
         ),
-        ("S_inf_exact", s_exact, "exact steady state of the closure"),
+        ("S_inf_exact", s_exact, f"exact steady state (pressure={p.pressure})"),
         (
             "delta_m_theory",
             float(theory.delta_m_theory(pe)) if pe > 0 else 1.0,

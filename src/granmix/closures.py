@@ -300,7 +300,7 @@ class Schlick2015(Closure):
     switching closures changes only the segregation velocity; set ``A`` to pair them.
 
     f_sl does not depend on pressure, so Pe = h C_s d_s ln R_d / (A dbar^2) is the same for every
-    pressure profile (m = 0), and it is large for the paper's layer (h is ~640 d_l): about 945 at
+    pressure profile (m = 0), and it is large for the paper's layer (h is ~640 d_l): about 944 at
     R_d = 2, which needs nz >= ~1060.
     """
 

@@ -40,8 +40,21 @@ def critical_size_ratio(params: Parameters) -> tuple[float, float]:
     """Both roots R_c of eq. (Rc): Pe(phi = K; R_c) = Pe_c (the positive root is the physical one).
 
     eq. (Rc) is written for K = 1/2 ("1/2 E"); here the factor is (1 - K), which reduces to it.
-    Returns ``(R_c, R_c_negative)``.
+    Returns ``(R_c, R_c_negative)``. For a closure whose Pe(K) is not that quadratic in R_d - 1
+    (``schlick2015``) the root of Pe(K; R_c) = Pe_c is found numerically on (1, 100] and the
+    negative root is NaN (there is none).
     """
+    if params.closure not in ("trewhela2021", "constant"):
+        from scipy.optimize import brentq
+
+        from .closures import make_closure
+
+        def excess(r: float) -> float:
+            return make_closure(params.replace(size_ratio=r)).Pe - PE_CRITICAL
+
+        if excess(100.0) < 0:
+            return float("nan"), float("nan")
+        return float(brentq(excess, 1.0, 100.0, xtol=1e-13, rtol=1e-13)), float("nan")
     p0 = peclet_prefactor(params)
     qa = p0 * params.E * (1.0 - params.small_fraction)
     qb = p0

@@ -532,3 +532,17 @@ def test_cli_profiles_run(tmp_path, capsys):
 def test_band_narrower_than_the_continuum_is_rejected(changes, match):
     with pytest.raises(ParameterError, match=match):
         simulate(Parameters(shear="band", **changes))
+
+
+@pytest.mark.parametrize("shear", ["band", "profile", "mu_i"])
+def test_steady_state_with_shear_profiles_converges_at_second_order(shear):
+    # uniform pressure (mu_i has no static base there): the shear profile sets the local
+    # diffusivity and velocity but cancels from Pe, so the exact steady state is the same
+    kw = {"shear_profile": lambda z: 1.0 + 50.0 * z} if shear == "profile" else {}
+    errs = []
+    for nz in (40, 80, 160):
+        run = simulate(Parameters(shear=shear), ic="unstable", nz=nz, **kw)
+        assert run.steady and run.static_cells == 0
+        errs.append(np.abs(run.phi_final - run.exact.cell_averages(nz)).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders >= 1.85), (errs, orders)

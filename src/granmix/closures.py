@@ -138,6 +138,11 @@ class Closure(ABC):
             return np.ones(np.shape(z_hat))
         return self.pressure_profile.pi(z_hat) ** self.pressure_exponent
 
+    @property
+    def unbounded_peclet(self) -> bool:
+        """True when Pe diverges at the top (p = 0 there and f_sl ~ 1/p): lithostatic pressure."""
+        return self.pressure_profile.singular_top and self.pressure_exponent > 0
+
     def depth_integral(self, z_hat: ArrayLike) -> Array:
         """int_0^z_hat of :meth:`depth_factor` (the steady state's height coordinate)."""
         if self.pressure_exponent == 0:

@@ -60,11 +60,11 @@ def required_nz(params: Parameters, at_least: int = 250) -> int:
     With lithostatic pressure (p = 0 at the top) no grid achieves that near the top, which the
     model handles by upwind blending; there only the bounded part, Pe at z_hat = 1/2, counts.
     """
-    closure = make_closure(params) if params.shear != "profile" else None
-    if closure is None:  # the shear profile does not change Pe
-        closure = make_closure(params.replace(shear="uniform"))
-    singular = closure.pressure_profile.singular_top and closure.pressure_exponent
-    pe = closure.kappa_max() * float(closure.depth_factor(0.5)) if singular else closure.pe_max()
+    closure = make_closure(params.replace(shear="uniform"))  # the shear rate cancels from Pe
+    if closure.unbounded_peclet:
+        pe = closure.kappa_max() * float(closure.depth_factor(0.5))
+    else:
+        pe = closure.pe_max()
     return max(int(at_least), math.floor(pe / CELL_PECLET_LIMIT) + 1)
 
 
@@ -99,8 +99,7 @@ class SegregationModel:
         face_pe = self.closure.kappa_max() * self.closure.depth_factor(self._zf)
         cell = face_pe * self.grid.dz
         self.cell_peclet = float(np.max(cell)) if cell.size else 0.0
-        singular = self.closure.pressure_profile.singular_top and self.closure.pressure_exponent
-        if self.cell_peclet > CELL_PECLET_LIMIT and not singular:
+        if self.cell_peclet > CELL_PECLET_LIMIT and not self.closure.unbounded_peclet:
             need = math.floor(self.closure.pe_max() / CELL_PECLET_LIMIT) + 1
             raise ParameterError(
                 f"nz={self.grid.nz} is too coarse for size_ratio={params.size_ratio:g}: the cell "

@@ -177,6 +177,12 @@ def _gauss_panels(lo: float, hi: float, n_panels: int, n_gauss: int = 8) -> tupl
     return (mid[:, None] + half[:, None] * x).ravel(), (half[:, None] * w).ravel()
 
 
+def _length_below(nz: int, z_lo: float) -> Array:
+    """Length of each of nz equal cells of [0, 1] that lies below z_lo."""
+    lo = np.arange(nz) / nz
+    return np.clip(np.minimum(lo + 1.0 / nz, z_lo) - lo, 0.0, None)
+
+
 class SeparableSteadyState:
     """Exact steady state for Pe = kappa(phi) pi(z)^m on the flowing interval [z_lo, 1].
 
@@ -298,9 +304,7 @@ class SeparableSteadyState:
         zq = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * x
         flowing = 0.5 * (b - a) * (self.profile(zq.ravel()).reshape(nz, n_gauss) @ w)
         if self.z_lo > 0:
-            frac = np.clip(
-                np.minimum((np.arange(nz) + 1) * dz, self.z_lo) - np.arange(nz) * dz, 0.0, None
-            )
+            frac = _length_below(nz, self.z_lo)
             base = self.frozen if self.frozen is not None else np.full(nz, np.nan)
             if base.size != nz:
                 raise ValueError(f"the frozen base is on {base.size} cells, not {nz}")
@@ -314,9 +318,7 @@ class SeparableSteadyState:
         m1 = float(np.sum(self._wq * phi))
         m2 = float(np.sum(self._wq * phi**2))
         if self.z_lo > 0 and self.frozen is not None:
-            n = self.frozen.size
-            lo = np.arange(n) / n
-            part = np.clip(np.minimum(lo + 1.0 / n, self.z_lo) - lo, 0.0, None)
+            part = _length_below(self.frozen.size, self.z_lo)
             m1 += float(np.sum(part * self.frozen))
             m2 += float(np.sum(part * self.frozen**2))
         k = self.closure.params.small_fraction
@@ -414,9 +416,7 @@ def exact_steady_state(
             "depends on the initial profile (pass phi0)"
         )
     phi0 = np.asarray(phi0, dtype=float)
-    n = phi0.size
-    lo = np.arange(n) / n
-    above = np.clip(lo + 1.0 / n - np.maximum(lo, z_lo), 0.0, None)
+    above = 1.0 / phi0.size - _length_below(phi0.size, z_lo)
     return SeparableSteadyState(closure, float(np.sum(above * phi0)), z_lo, phi0)
 
 

@@ -175,6 +175,14 @@ def run(
         unit = ds[name].attrs["units"]
         click.echo(f"  {name:15s} {float(ds[name]):.6g}" + (f" {unit}" if unit != "1" else ""))
     click.echo(f"  mass drift      {result.mass_drift:.3g}")
+    if result.model.upwind_faces:
+        click.echo(
+            f"  upwind faces    {result.model.upwind_faces} (blended under the p = 0 top, "
+            "see README: Beyond the paper)"
+        )
+    if result.static_cells:
+        z_y = result.model.closure.shear_profile.z_yield
+        click.echo(f"  static cells    {result.static_cells} (no flow below z_hat = {z_y:.4g})")
     if out is not None:
         write_netcdf(ds, out)  # atomic; creates the folder
         click.echo(f"wrote {out}")

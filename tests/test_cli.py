@@ -259,6 +259,7 @@ def test_run_file_has_the_profiles(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "pressure=lithostatic shear=band" in proc.stdout
+    assert "upwind faces" in proc.stdout and "static cells" not in proc.stdout
     ds = open_dataset(out)
     assert ds.attrs["pressure"] == "lithostatic" and ds.attrs["shear"] == "band"
     assert ds["pressure"].attrs["units"] == "Pa" and ds["shear_rate"].attrs["units"] == "s-1"
@@ -272,3 +273,14 @@ def test_run_file_has_the_profiles(tmp_path):
         p.u0, rel=1e-4
     )
     assert np.all(np.isfinite(ds["phi_s"].values))
+
+
+def test_run_reports_a_static_base():
+    proc = granmix(
+        "run", "--param", "pressure=overburden", "--param", "shear=mu_i", "--ic", "mixed"
+    )
+    assert proc.returncode == 0, proc.stderr
+    line = next(x for x in proc.stdout.splitlines() if "static cells" in x)
+    cells = int(line.split()[2])
+    run = simulate(Parameters(pressure="overburden", shear="mu_i"), ic="mixed")
+    assert cells == run.static_cells > 0

@@ -190,3 +190,33 @@ def test_config_ic_and_initial_profile_together_rejected(tmp_path, capsys):
     out = tmp_path / "never.nc"
     code, _, err = cli(["run", "--config", str(cfg), "--out", str(out)], capsys)
     assert code == 2 and "both ic and initial_profile" in err
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("0.1\nabc\n", "line 2: not a number"),
+        ("0.1, 0.2\n0.3\n", "same number of columns"),
+        ("1 2 3\n", r"same number of columns \(1 or 2\)"),
+        ("# only a comment\n\n", "holds no numbers"),
+    ],
+)
+def test_data_file_reader_rejects_bad_files(tmp_path, text, match):
+    from granmix.config import read_table
+    from granmix.params import ParameterError
+
+    path = tmp_path / "data.txt"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=match):
+        read_table(path, "initial_profile")
+
+
+def test_data_file_reader_reads_csv_and_comments(tmp_path):
+    from granmix.config import read_table
+    from granmix.params import ParameterError
+
+    path = tmp_path / "g.csv"
+    path.write_text("# z [m], gdot [1/s]\n0.0, 1.0\n0.05, 2.0  # mid\n0.1; 3.0\n")
+    np.testing.assert_array_equal(read_table(path, "shear_profile"), [[0, 1], [0.05, 2], [0.1, 3]])
+    with pytest.raises(ParameterError, match="cannot read"):
+        read_table(tmp_path / "missing.txt", "shear_profile")

@@ -7,7 +7,7 @@ import statistics
 import time
 
 import granmix as gm
-from granmix.reproduce import PAPER_SIZE_RATIOS
+from granmix.study.paper import PAPER_SIZE_RATIOS
 
 
 def header(title: str) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 from _common import header
 
 import granmix as gm
-from granmix.study import Case, run_sweep
+from granmix import Case, run_sweep
 
 
 def main() -> None:

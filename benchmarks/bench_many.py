@@ -17,7 +17,7 @@ import numpy as np
 from _common import header
 
 import granmix as gm
-from granmix.batch import simulate_batch
+from granmix import simulate_batch
 
 
 def cases(n: int, seed: int = 1):

@@ -13,7 +13,7 @@ import numpy as np
 from _common import best_of, header
 
 import granmix as gm
-from granmix.batch import steady_batch
+from granmix import steady_batch
 
 
 def main() -> None:

@@ -17,7 +17,7 @@ import numpy as np
 from _common import best_of, header, paper_study
 
 import granmix as gm
-from granmix.batch import simulate_batch
+from granmix import simulate_batch
 
 
 def errors(s_inf, tau, ref):

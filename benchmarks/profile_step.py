@@ -2,7 +2,7 @@
 
 Run by hand:  python benchmarks/profile_step.py
 
-One step of order k (granmix.fast._K) = 1 Jacobian (at the new state), the k tridiagonal
+One step of order k (granmix.solvers.extrap._K) = 1 Jacobian (at the new state), the k tridiagonal
 factorisations (h = H/1 ... H/k, computed together), k(k+1)/2 back-substitutions, k(k-1)/2
 right-hand sides inside the substeps + 1 at the new state, the extrapolation table and the error
 norm. The script times each kernel in a compiled loop, adds up the floor, and compares it with
@@ -18,7 +18,7 @@ from _common import header
 from numba import njit
 
 import granmix as gm
-from granmix import fast
+from granmix.solvers import extrap as fast
 
 
 @njit(cache=False)

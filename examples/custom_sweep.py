@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import granmix as gm
-from granmix.study import grid_cases, run_sweep
+from granmix import grid_cases, run_sweep
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "custom_sweep")
 cases = grid_cases(

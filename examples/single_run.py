@@ -24,7 +24,7 @@ print(f"tau_m = {run.tau_m:.4g} s = {run.tau_m_hat:.4f} h/f = {run.tau_m_diff:.5
 
 ds = run.to_dataset()
 gm.write_netcdf(ds, out / "single_run.nc")
-from granmix.plots import plot_run  # noqa: E402
+from granmix import plot_run  # noqa: E402
 
 plot_run(ds, out / "single_run.png")
 print(f"wrote {out / 'single_run.nc'} and {out / 'single_run.png'}")

@@ -7,30 +7,39 @@ The public API, re-exported by name::
     ds = run.to_dataset()          # xarray.Dataset, the same contract as `granmix run --out`
 """
 
-__version__ = "0.1.0"
-
-from . import diagnostics, theory  # noqa: E402
-from .closures import CLOSURE_REGISTRY, Closure, ConstantClosure, Trewhela2021, make_closure  # noqa: E402
-from .colehopf import cole_hopf_profile, cole_hopf_segregation  # noqa: E402
-from .diagnostics import (  # noqa: E402
+from . import diagnostics, theory
+from ._version import __version__
+from .closures import (
+    CLOSURE_REGISTRY,
+    Closure,
+    ConstantClosure,
+    Schlick2015,
+    Trewhela2021,
+    make_closure,
+)
+from .diagnostics import (
     degree_of_mixing,
     degree_of_segregation,
     mixing_layer,
     tau_max_mixing,
     variance_budget,
 )
-from .grid import Grid  # noqa: E402
-from .initial import INITIAL_CONDITIONS, initial_profile  # noqa: E402
-from .io import open_dataset, run_to_dataset, write_netcdf  # noqa: E402
-from .model import SegregationModel  # noqa: E402
-from .params import ParameterError, Parameters  # noqa: E402
-from .simulation import Run, SolverError, simulate  # noqa: E402
-from .solve import METHODS, Solver, Trajectory, integrate  # noqa: E402
-from .steady import ExactSteadyState, exact_steady_state  # noqa: E402
+from .exact.colehopf import cole_hopf_profile, cole_hopf_segregation
+from .exact.steady import ExactSteadyState, exact_steady_state
+from .grid import Grid
+from .initial import INITIAL_CONDITIONS, initial_profile
+from .io.netcdf import open_dataset, run_to_dataset, write_netcdf
+from .model import SegregationModel, required_nz
+from .params import ParameterError, Parameters
+from .runs.batch import simulate_batch, steady_batch
+from .runs.single import Run, SolverError, simulate
+from .solvers import METHODS, Solver, Trajectory, integrate
+from .study.cases import Case, SweepResult, grid_cases, run_sweep
 
 __all__ = [
     "__version__",
     "CLOSURE_REGISTRY",
+    "Case",
     "Closure",
     "ConstantClosure",
     "ExactSteadyState",
@@ -40,9 +49,11 @@ __all__ = [
     "ParameterError",
     "Parameters",
     "Run",
+    "Schlick2015",
     "SegregationModel",
     "Solver",
     "SolverError",
+    "SweepResult",
     "Trajectory",
     "Trewhela2021",
     "cole_hopf_profile",
@@ -51,15 +62,36 @@ __all__ = [
     "degree_of_segregation",
     "diagnostics",
     "exact_steady_state",
+    "grid_cases",
     "initial_profile",
     "integrate",
+    "make_figures",
     "make_closure",
     "mixing_layer",
     "open_dataset",
+    "plot_run",
+    "required_nz",
+    "run_sweep",
     "run_to_dataset",
     "simulate",
+    "simulate_batch",
+    "steady_batch",
     "tau_max_mixing",
     "theory",
     "variance_budget",
     "write_netcdf",
 ]
+
+_LAZY = {  # names whose modules pull in matplotlib: imported on first use
+    "plot_run": ("granmix.figures.run", "plot_run"),
+    "make_figures": ("granmix.figures.paper", "make_figures"),
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(module), attr)
+    raise AttributeError(f"module 'granmix' has no attribute {name!r}")

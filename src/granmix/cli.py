@@ -14,14 +14,15 @@ from typing import Any
 import click
 import numpy as np
 
-from . import __version__, theory
+from . import theory
+from ._version import __version__
 from .closures import make_closure
-from .config import load_config
+from .exact.steady import exact_steady_state
 from .initial import INITIAL_CONDITIONS
-from .io import SCALAR_VARIABLES
+from .io.config import load_config
+from .io.netcdf import SCALAR_VARIABLES
 from .params import FIELD_DOCS, ParameterError, Parameters
-from .solve import METHODS
-from .steady import exact_steady_state
+from .solvers import METHODS
 
 __all__ = ["main", "cli"]
 
@@ -121,10 +122,10 @@ def run(
     size_ratio, ic, nz, method, t_end, params, config, out, plot, shear_profile, initial_profile
 ) -> None:
     """Simulate one layer from a segregated (or mixed) start, to steady state or --t-end."""
-    from .config import read_table
-    from .io import write_netcdf
-    from .simulation import SolverError, simulate
-    from .solve import Solver
+    from .io.config import read_table
+    from .io.netcdf import write_netcdf
+    from .runs.single import SolverError, simulate
+    from .solvers import Solver
 
     p, settings = _resolve(config, params, size_ratio)
     gdot = read_table(shear_profile, "shear_profile") if shear_profile else None
@@ -187,7 +188,7 @@ def run(
         write_netcdf(ds, out)  # atomic; creates the folder
         click.echo(f"wrote {out}")
     if plot is not None:
-        from .plots import plot_run
+        from .figures.run import plot_run
 
         plot.parent.mkdir(parents=True, exist_ok=True)
         plot_run(ds, plot)
@@ -292,7 +293,7 @@ def reproduce(out, nz, workers, scheduler, no_figures, quiet) -> None:
     Rerunning the same command after an interruption computes only the missing runs.
     """
     from .grid import Grid
-    from .workflows import reproduce as run_reproduce
+    from .study.jobs import reproduce as run_reproduce
 
     Grid(nz)  # validate before any work
     job = run_reproduce(
@@ -324,8 +325,8 @@ def reproduce(out, nz, workers, scheduler, no_figures, quiet) -> None:
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sweep(config, out, workers, scheduler, quiet) -> None:
     """A user's sweep: grids over any canonical parameters and starts, resumable."""
-    from .workflows import load_sweep_config
-    from .workflows import sweep as run_sweep_job
+    from .study.jobs import load_sweep_config
+    from .study.jobs import sweep as run_sweep_job
 
     load_sweep_config(config)  # validate the whole file before any work
     job = run_sweep_job(

@@ -12,8 +12,8 @@ Every closure here has a local Peclet number that factorises,
            \qquad \pi = p_0 / p(\hat z),
 
 with m = 1 when f_sl scales as 1/p (Trewhela 2021, constant) and m = 0 when it does not
-(Schlick 2015); the shear rate cancels. :mod:`granmix.steady` uses this to give exact steady states
-for every pressure and shear profile.
+(Schlick 2015); the shear rate cancels. :mod:`granmix.exact.steady` uses this to give exact steady
+states for every pressure and shear profile.
 
 Reference scales: f_ref and D_ref (which define t_hat = t f_ref/h and t_D = t D_ref/h^2) are the
 closure at phi_s = K with p = p0 and gdot = u0/h, whatever the profiles.

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from . import __version__, theory
+from . import theory
+from ._version import __version__
 from .closures import make_closure
 from .params import Parameters
 

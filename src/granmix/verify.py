@@ -4,13 +4,13 @@ Each check runs the public API (:func:`granmix.simulate`) and compares a measure
 exact reference under a tolerance that a wrong solver would fail:
 
 a. **steady state** (R_d = 2, default closure, stable start) against the exact steady state of
-   :mod:`granmix.steady`, as cell averages: max error at nz = 250 (tolerance 1e-4; the central
+   :mod:`granmix.exact.steady`, as cell averages: max error at nz = 250 (tolerance 1e-4; the central
    scheme gives ~7e-5) and the spatial order over several grids (expect 2, pass if >= 1.8);
 b. **Cole-Hopf transient** (constant closure, R_d = 2: Pe = ``run.Pe`` = 15.83) against
-   :func:`granmix.colehopf.cole_hopf_segregation` at t_hat = 0.05, 0.25, 1, 3 (the model's
+   :func:`granmix.exact.colehopf.cole_hopf_segregation` at t_hat = 0.05, 0.25, 1, 3 (the model's
    t_hat = t f_ref / h is the Cole-Hopf time), and the order in nz (pass if >= 1.8);
 c. **no-diffusion limit** (constant closure with the diffusivity coefficient ``A`` lowered to
-   give Pe = 1000 and 2000, unstable start) against :mod:`granmix.inviscid`: S on the fan stage
+   give Pe = 1000 and 2000, unstable start) against :mod:`.exact.inviscid`: S on the fan stage
    t_hat in (0.25, 0.5) against ``1 - 4 t/3``, and the time and value of the minimum of S
    against ``t_min = 2^(-1/3)``, ``S_min = 2^(5/3) - 3``.  These differ from the limit by the
    diffusive correction, which the exact Cole-Hopf solution puts at (measured, Pe = 250..1400)
@@ -23,7 +23,7 @@ d. **mass**: max |mean(phi) - K| over the samples of runs at R_d = 2 and 3 from 
    (and of the runs of c), tolerance 1e-12;
 e. **bounds**: 0 <= phi <= 1 to 1e-10 in the same runs;
 f. **models beyond the paper**: every closure x pressure model (uniform, overburden,
-   lithostatic) against its exact separable steady state (:mod:`granmix.steady`) on two grids,
+   lithostatic) against its exact separable steady state (:mod:`granmix.exact.steady`) on two grids,
    measured order >= 1.8, with mass and bounds as in d, e.
 
 Run it as ``python -m granmix.verify`` (``--quick`` for the cheaper set); the exit code is 0 when
@@ -45,14 +45,14 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline
 
 from .closures import make_closure
-from .colehopf import cole_hopf_segregation
+from .exact.colehopf import cole_hopf_segregation
+from .exact.inviscid import inviscid_minimum, inviscid_segregation
+from .exact.steady import ExactSteadyState
 from .grid import Grid
-from .inviscid import inviscid_minimum, inviscid_segregation
 from .model import SegregationModel
 from .params import Parameters
-from .simulation import Run, simulate
-from .solve import Solver
-from .steady import ExactSteadyState
+from .runs.single import Run, simulate
+from .solvers import Solver
 
 __all__ = [
     "Check",
@@ -141,7 +141,7 @@ def exact_cell_averages(exact: ExactSteadyState, nz: int, n_gauss: int = 8) -> A
     """Cell averages of the exact steady profile on ``nz`` equal cells of [0, 1].
 
     Composite ``n_gauss``-point Gauss-Legendre quadrature of the public
-    :meth:`~granmix.steady.ExactSteadyState.profile` in each cell (the profile is analytic and
+    :meth:`~granmix.exact.steady.ExactSteadyState.profile` in each cell (the profile is analytic and
     varies on a scale ~ 1/Pe, so 8 points per cell are exact to round-off for nz >= 50 at the
     Peclet numbers the model accepts on such grids).
 
@@ -257,7 +257,7 @@ def check_cole_hopf(
         Starts to test.
     reference
         ``reference(t_hat, Pe, ic)`` gives the exact S; default
-        :func:`~granmix.colehopf.cole_hopf_segregation`.
+        :func:`~granmix.exact.colehopf.cole_hopf_segregation`.
     size_ratio
         R_d; with the constant closure Pe = Pe(K) = ``run.Pe``.
 
@@ -325,10 +325,10 @@ def check_inviscid_limit(
         Pe is set by lowering the diffusivity coefficient ``A`` from its default.
     fan
         ``fan(t_hat)``: the limit's S on the rarefaction stage (default
-        :func:`~granmix.inviscid.inviscid_segregation`, ``1 - 4 t/3`` there).
+        :func:`~granmix.exact.inviscid.inviscid_segregation`, ``1 - 4 t/3`` there).
     minimum
         ``minimum()``: (t_min, S_min) of the limit (default
-        :func:`~granmix.inviscid.inviscid_minimum`).
+        :func:`~granmix.exact.inviscid.inviscid_minimum`).
     cells_per_pe
         nz = ceil(cells_per_pe * Pe_max), i.e. cell Peclet number 1/cells_per_pe (the model
         accepts <= 2).

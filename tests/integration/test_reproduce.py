@@ -7,8 +7,8 @@ import pytest
 
 from granmix import Parameters, open_dataset, simulate
 from granmix.report import evaluate_claims
-from granmix.reproduce import PAPER_SIZE_RATIOS
-from granmix.workflows import reproduce
+from granmix.study.jobs import reproduce
+from granmix.study.paper import PAPER_SIZE_RATIOS
 
 CLAIM_KEYS = {
     "Pe_rd2",

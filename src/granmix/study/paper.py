@@ -22,11 +22,12 @@ from collections.abc import Mapping
 import numpy as np
 import xarray as xr
 
-from . import __version__, theory
-from .diagnostics import hermite_eval
-from .params import Parameters
-from .solve import Solver
-from .study import Case
+from .. import theory
+from .._version import __version__
+from ..diagnostics import hermite_eval
+from ..params import Parameters
+from ..solvers import Solver
+from ..study.cases import Case
 
 __all__ = [
     "PAPER_SIZE_RATIOS",

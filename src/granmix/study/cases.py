@@ -30,10 +30,10 @@ from typing import Any
 
 import xarray as xr
 
-from .initial import INITIAL_CONDITIONS
-from .io import open_dataset, run_to_dataset, write_netcdf
-from .params import ParameterError, Parameters
-from .solve import Solver
+from ..initial import INITIAL_CONDITIONS
+from ..io.netcdf import open_dataset, run_to_dataset, write_netcdf
+from ..params import ParameterError, Parameters
+from ..solvers import Solver
 
 __all__ = ["Case", "CaseOutcome", "SweepResult", "grid_cases", "run_case", "run_sweep"]
 
@@ -84,8 +84,8 @@ class Case:
 
     def validate(self) -> None:
         """Raise ParameterError now if the case cannot run (e.g. its grid is too coarse)."""
-        from .grid import Grid
-        from .model import SegregationModel
+        from ..grid import Grid
+        from ..model import SegregationModel
 
         SegregationModel(self.params, Grid(self.nz))
 
@@ -119,7 +119,7 @@ def grid_cases(
 
 def run_case(case: Case) -> xr.Dataset:
     """Simulate one case and return its dataset (raises on failure). Runs in worker processes."""
-    from .simulation import simulate
+    from ..runs.single import simulate
 
     run = simulate(case.params, ic=case.ic, nz=case.nz, solver=case.solver, t_end=case.t_end)
     ds = run_to_dataset(run)

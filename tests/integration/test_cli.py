@@ -162,7 +162,7 @@ def test_bad_toml(text, message, tmp_path, capsys):
 
 
 def test_solver_failure_is_exit_1_without_file(tmp_path, capsys, monkeypatch):
-    import granmix.solve as solve
+    import granmix.solvers as solve
 
     out = tmp_path / "f.nc"
     # t_end far beyond what max_steps allows is a failure: force it through a tiny step cap

@@ -1,6 +1,6 @@
 """Whole jobs: the paper's study (``granmix reproduce``) and a user's sweep (``granmix sweep``).
 
-Both run their cases through :func:`granmix.study.run_sweep` (resumable, any executor) and write
+Both run their cases through :func:`.cases.run_sweep` (resumable, any executor) and write
 a labelled dataset, a CSV summary and, for the paper's study, the figures and the claims report.
 """
 
@@ -16,20 +16,20 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import __version__
-from .config import RUN_KEYS, read_toml
-from .io import SCALAR_VARIABLES, write_netcdf
-from .params import ParameterError, Parameters
-from .report import render_report
-from .reproduce import (
+from .._version import __version__
+from ..io.config import RUN_KEYS, read_toml
+from ..io.netcdf import SCALAR_VARIABLES, write_netcdf
+from ..params import ParameterError, Parameters
+from ..report import render_report
+from ..solvers import Solver
+from ..study.cases import Case, SweepResult, grid_cases, run_sweep
+from ..study.paper import (
     assemble_study,
     convergence_cases,
     lithostatic_cases,
     paper_cases,
     study_key,
 )
-from .solve import Solver
-from .study import Case, SweepResult, grid_cases, run_sweep
 
 __all__ = ["JobResult", "reproduce", "sweep", "load_sweep_config", "SUMMARY_COLUMNS"]
 
@@ -122,7 +122,7 @@ def reproduce(
     _write_csv(out / "summary.csv", _summary_rows(main_runs))
     files.append(out / "summary.csv")
     if figures:
-        from .figures import make_figures
+        from ..figures.paper import make_figures
 
         files += make_figures(study, out)
     elapsed = time.perf_counter() - start
@@ -242,7 +242,7 @@ def sweep(
     scheduler: str | None = None,
     progress: bool = True,
 ) -> JobResult:
-    """A user's sweep from a TOML file (see :func:`granmix.config.load_sweep_config`).
+    """A user's sweep from a TOML file (see :func:`granmix.io.config.load_sweep_config`).
 
     Writes ``sweep.nc`` (a ``case`` dimension) and ``summary.csv``; runs go to ``out/runs/``.
     """

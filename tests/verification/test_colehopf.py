@@ -1,4 +1,5 @@
-"""Self-checks of granmix.colehopf (exact Cole-Hopf solution) against independent references."""
+"""Self-checks of granmix.exact.colehopf (exact Cole-Hopf solution) against independent
+references."""
 
 import sys
 import warnings
@@ -10,10 +11,10 @@ import scipy.sparse as sp
 from scipy.integrate import quad, solve_ivp
 
 try:
-    from granmix import colehopf as ch
+    from granmix.exact import colehopf as ch
 except ImportError:  # package not installed: use the source tree
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
-    from granmix import colehopf as ch
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
+    from granmix.exact import colehopf as ch
 
 GENERAL = ([0.2, 0.5, 0.7], [0.25, 1.0, 0.0, 0.5])  # mean 0.05 + 0.3 + 0 + 0.15 = 1/2
 ICS = ["stable", "unstable", GENERAL]

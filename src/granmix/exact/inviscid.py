@@ -4,7 +4,7 @@ Problem
 -------
 With the constant closure (segregation velocity and diffusivity frozen at phi = K) and in the
 model's units ``t_hat = t f_ref / h`` and ``z_hat = z / h`` in [0, 1], the segregation-remixing
-equation is viscous Burgers (see :mod:`granmix.colehopf`),
+equation is viscous Burgers (see :mod:`granmix.exact.colehopf`),
 
 .. math::
     \phi_t + F(\phi)_z = Pe^{-1}\phi_{zz}, \qquad F(\phi) = -\phi(1 - \phi),
@@ -83,7 +83,7 @@ Hence, exactly,
 
 (using ``1/y = 4 y^2``), which confirms the quoted values t ~ 0.794 and S ~ 0.1748.
 
-Viscous correction.  At finite Pe the exact Cole-Hopf solution (:mod:`granmix.colehopf`)
+Viscous correction.  At finite Pe the exact Cole-Hopf solution (:mod:`granmix.exact.colehopf`)
 differs from this limit by a diffusive correction.  On the fan stage it is
 ``S - (1 - 4t/3) ~ -(2.3..2.8) ln(Pe)/Pe`` (measured for Pe = 250..1400 at t = 0.25..0.45): the
 remixing term ``-(8/Pe) int phi_z^2 dz = -4/(Pe t)`` of the variance budget, integrated from

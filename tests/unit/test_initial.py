@@ -202,7 +202,7 @@ def test_config_ic_and_initial_profile_together_rejected(tmp_path, capsys):
     ],
 )
 def test_data_file_reader_rejects_bad_files(tmp_path, text, match):
-    from granmix.config import read_table
+    from granmix.io.config import read_table
     from granmix.params import ParameterError
 
     path = tmp_path / "data.txt"
@@ -212,7 +212,7 @@ def test_data_file_reader_rejects_bad_files(tmp_path, text, match):
 
 
 def test_data_file_reader_reads_csv_and_comments(tmp_path):
-    from granmix.config import read_table
+    from granmix.io.config import read_table
     from granmix.params import ParameterError
 
     path = tmp_path / "g.csv"

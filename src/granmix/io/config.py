@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .params import ParameterError, Parameters
+from ..params import ParameterError, Parameters
 
 if sys.version_info >= (3, 11):
     import tomllib

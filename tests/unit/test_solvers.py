@@ -137,7 +137,7 @@ def test_bad_run_settings(kwargs, message):
 
 
 def test_dense_output_stays_in_bounds_and_keeps_still_cells():
-    from granmix.solve import hermite_states
+    from granmix.solvers import hermite_states
 
     t_nodes = np.array([0.0, 1.0])
     # cell 0 rises to 1 with a steep start (the cubic would overshoot 1); cell 1 never moves

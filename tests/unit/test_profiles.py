@@ -14,7 +14,7 @@ from granmix.closures import CLOSURE_REGISTRY, make_closure
 from granmix.model import required_nz
 from granmix.params import ParameterError
 from granmix.profiles import make_pressure, make_shear
-from granmix.solve import Solver
+from granmix.solvers import Solver
 
 BASE = Parameters()
 H = BASE.layer_height

@@ -13,10 +13,10 @@ from granmix import (
     make_closure,
     simulate,
 )
-from granmix.batch import simulate_batch, steady_batch
 from granmix.closures import CLOSURE_REGISTRY
-from granmix.fast import integrate_batch, jacobian_compiled, rhs_compiled
 from granmix.model import required_nz
+from granmix.runs.batch import simulate_batch, steady_batch
+from granmix.solvers.extrap import integrate_batch, jacobian_compiled, rhs_compiled
 
 SPREAD = [
     (ic, r, k)

@@ -53,7 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 from scipy.special import expit
 
-from .closures import Closure
+from ..closures import Closure
 
 __all__ = ["ExactSteadyState", "SeparableSteadyState", "exact_steady_state"]
 

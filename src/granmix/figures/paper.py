@@ -1,4 +1,4 @@
-"""The paper's Figures 2-5, drawn from a study dataset (see :mod:`granmix.study`).
+"""The paper's Figures 2-5, drawn from a study dataset (see :mod:`granmix.study.cases`).
 
 No physics is computed here: every curve comes from the dataset, except closed-form theory
 curves evaluated through :mod:`granmix.theory` and a least-squares power-law fit (Fig. 5).

@@ -9,9 +9,9 @@ from scipy.special import expit
 
 from granmix import Grid, Parameters, SegregationModel
 from granmix.closures import CLOSURE_REGISTRY, make_closure
-from granmix.fast import rhs_compiled
+from granmix.exact.steady import exact_steady_state
 from granmix.model import required_nz
-from granmix.steady import exact_steady_state
+from granmix.solvers.extrap import rhs_compiled
 
 CLOSURES = list(CLOSURE_REGISTRY)
 PRESSURES = ["uniform", "overburden", "lithostatic"]
@@ -167,7 +167,7 @@ def test_schlick_steady_state_independent_of_pressure():
 @pytest.mark.parametrize("closure", ["trewhela2021", "constant"])
 def test_closed_form_matches_separable_at_uniform_pressure(closure):
     # the closed form (ExactSteadyState) and the quadrature path (SeparableSteadyState) agree
-    from granmix.steady import ExactSteadyState, SeparableSteadyState
+    from granmix.exact.steady import ExactSteadyState, SeparableSteadyState
 
     c = make_closure(params(closure, small_fraction=0.35))
     closed = exact_steady_state(c)

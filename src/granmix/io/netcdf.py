@@ -24,10 +24,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import xarray as xr
 
-from . import __version__
+from .._version import __version__
 
 if TYPE_CHECKING:
-    from .simulation import Run
+    from ..runs.single import Run
 
 __all__ = ["SCALAR_VARIABLES", "run_to_dataset", "write_netcdf", "open_dataset"]
 
@@ -53,7 +53,7 @@ def _var(dims, data, units: str, long_name: str, **attrs) -> xr.Variable:
 
 
 def run_to_dataset(run: Run) -> xr.Dataset:
-    """The :class:`~granmix.simulation.Run` as a dataset with units and long names everywhere."""
+    """The :class:`~granmix.runs.single.Run` as a dataset with units and long names everywhere."""
     z1, z2, _ = run.mixing_layer
     z1e, z2e, _ = run.mixing_layer_exact
     exact = (

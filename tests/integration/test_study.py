@@ -1,4 +1,5 @@
-"""The sweep engine (granmix.study): case ids, grids, resume after a kill, failures, executors."""
+"""The sweep engine (granmix.study.cases): case ids, grids, resume after a kill, failures,
+executors."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from hypothesis import strategies as st
 
 import granmix as gm
 from granmix import ParameterError, Parameters, Solver
-from granmix.study import Case, grid_cases, run_sweep
+from granmix.study.cases import Case, grid_cases, run_sweep
 
 ID_RE = re.compile(r"^[0-9a-f]{16}$")
 SCALARS = ("Pe", "S_inf", "delta_m", "tau_m", "tau_m_hat")
@@ -191,7 +192,7 @@ KILL_NZ = 1000
 
 SWEEP_SCRIPT = """
 import json, sys
-from granmix.study import grid_cases, run_sweep
+from granmix.study.cases import grid_cases, run_sweep
 cases = grid_cases(grid={"size_ratio": json.loads(sys.argv[2])}, nz=[int(sys.argv[3])])
 run_sweep(cases, sys.argv[1], workers=2, progress=False)
 """
@@ -318,7 +319,7 @@ def test_a_failing_case_does_not_stop_the_others(tmp_path, workers):
 
 
 def test_a_case_that_failed_once_and_then_succeeds_clears_its_record(tmp_path, monkeypatch):
-    import granmix.study as study
+    import granmix.study.cases as study
 
     real = study.run_case
     case = GOOD[0]

@@ -1,11 +1,11 @@
-"""The exact no-diffusion limit (granmix.inviscid) and the self-test (granmix.verify)."""
+"""The exact no-diffusion limit (granmix.exact.inviscid) and the self-test (granmix.verify)."""
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
 from granmix import Parameters, cole_hopf_segregation, exact_steady_state, make_closure
-from granmix.inviscid import (
+from granmix.exact.inviscid import (
     T_SEGREGATED,
     inviscid_minimum,
     inviscid_profile,

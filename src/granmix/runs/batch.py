@@ -17,13 +17,13 @@ import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
-from . import __version__
-from .diagnostics import hermite_eval, mixing_layer_above, tau_max_mixing
-from .grid import Grid
-from .initial import initial_profile
-from .model import SegregationModel, static_cells
-from .params import ParameterError, Parameters
-from .solve import Solver
+from .._version import __version__
+from ..diagnostics import hermite_eval, mixing_layer_above, tau_max_mixing
+from ..grid import Grid
+from ..initial import initial_profile
+from ..model import SegregationModel, static_cells
+from ..params import ParameterError, Parameters
+from ..solvers import Solver
 
 __all__ = ["simulate_batch", "steady_batch"]
 
@@ -65,7 +65,7 @@ def simulate_batch(
         Output times for S(t) and M(t) in units of h/f_sl(K); default 200 times, geometric
         from 1e-3 to 100 (plus 0). After steady state S is held at S_inf.
     """
-    from .fast import integrate_batch
+    from ..solvers.extrap import integrate_batch
 
     solver = solver or Solver()
     if solver.method != "EXTRAP":
@@ -166,7 +166,7 @@ def simulate_batch(
 
 # ---------------------------------------------------------------------- exact steady states
 def _logit_batch(a: Array, b: Array, z0: Array, z: Array, guess: Array | None = None) -> Array:
-    """Vectorised inverse of G (see :mod:`granmix.steady`): u with G(u) = z0 - z."""
+    """Vectorised inverse of G (see :mod:`granmix.exact.steady`): u with G(u) = z0 - z."""
     c = a + b
     w = z0[:, None] - z[None, :] if z.ndim == 1 else z0[:, None] - z
     a2, b2, c2 = a[:, None], b[:, None], c[:, None]
@@ -188,7 +188,7 @@ def _logit_batch(a: Array, b: Array, z0: Array, z: Array, guess: Array | None = 
 
 
 def _g_logit_batch(a: Array, b: Array, u: Array) -> Array:
-    """G(u) of :mod:`granmix.steady`, vectorised over cases (first axis)."""
+    """G(u) of :mod:`granmix.exact.steady`, vectorised over cases (first axis)."""
     c = a + b
     phi = 1.0 / (1.0 + np.exp(-u))
     return (
@@ -263,11 +263,11 @@ def steady_batch(params: Sequence[Parameters], nz: int = 250) -> xr.Dataset:
     profile ``phi_s(case, z_hat)`` at the cell centres of an nz grid. R_d = 1 gives the uniform
     profile, S_inf = 0, delta_m = 1. Cases of the a + b (1 - phi) closures at uniform pressure
     are solved together, vectorised; the others (depth-dependent pressure, ``schlick2015``) one
-    by one with :class:`~granmix.steady.SeparableSteadyState`. ``shear=mu_i`` with a static base
+    by one with :class:`~.SeparableSteadyState`. ``shear=mu_i`` with a static base
     is refused: its steady state depends on the initial state (use :func:`simulate_batch`).
     """
-    from .closures import make_closure
-    from .steady import exact_steady_state
+    from ..closures import make_closure
+    from ..exact.steady import exact_steady_state
 
     params = list(params)
     closures = [make_closure(p) for p in params]

@@ -18,20 +18,20 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import theory
-from .diagnostics import (
+from .. import theory
+from ..diagnostics import (
     degree_of_segregation,
     mixing_layer_above,
     tau_max_mixing,
     variance_budget,
 )
-from .grid import Grid
-from .initial import check_initial_profile, initial_profile
-from .model import SegregationModel, required_nz, static_cells
-from .params import ParameterError, Parameters
-from .profiles import ShearData
-from .solve import Solver, Trajectory, integrate
-from .steady import ExactSteadyState, SeparableSteadyState, exact_steady_state
+from ..exact.steady import ExactSteadyState, SeparableSteadyState, exact_steady_state
+from ..grid import Grid
+from ..initial import check_initial_profile, initial_profile
+from ..model import SegregationModel, required_nz, static_cells
+from ..params import ParameterError, Parameters
+from ..profiles import ShearData
+from ..solvers import Solver, Trajectory, integrate
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -213,7 +213,7 @@ class Run:
 
     def to_dataset(self) -> xr.Dataset:
         """The run as a labelled :class:`xarray.Dataset` (the NetCDF file contract)."""
-        from .io import run_to_dataset
+        from ..io.netcdf import run_to_dataset
 
         return run_to_dataset(self)
 

@@ -1,0 +1,2 @@
+"""Figures: one run (:mod:`.run`) and the paper's Figures 2-5 from a study dataset
+(:mod:`.paper`)."""

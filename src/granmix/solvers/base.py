@@ -1,0 +1,128 @@
+"""Solver settings (:class:`Solver`), raw output (:class:`Trajectory`) and status messages.
+
+Time inside every solver is the diffusive time t_D = t D_ref / h^2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.integrate as si
+from numpy.typing import NDArray
+
+from ..params import ParameterError
+
+__all__ = ["METHODS", "Observer", "Solver", "Trajectory"]
+
+Array = NDArray[np.float64]
+
+#: Implicit methods use the model's analytic tridiagonal Jacobian. RK45 is the paper's method.
+#: EXTRAP is granmix's compiled engine (:mod:`granmix.solvers.extrap`), not a scipy class.
+METHODS = {"EXTRAP": None, "BDF": si.BDF, "Radau": si.Radau, "RK45": si.RK45}
+_IMPLICIT = {"BDF", "Radau"}
+_FSAL = {"RK45"}
+
+Observer = Callable[[float, Array, Array], tuple[float, ...]]
+
+
+@dataclass(frozen=True)
+class Solver:
+    """How to integrate.
+
+    Parameters
+    ----------
+    method
+        ``"EXTRAP"`` (default; granmix's compiled extrapolated linearly implicit Euler, order 5,
+        analytic Jacobian, :mod:`.extrap`), ``"BDF"`` (scipy's variable-order implicit BDF
+        with the analytic Jacobian), ``"Radau"`` (scipy, implicit, 5th order) or ``"RK45"``
+        (explicit Dormand–Prince, the paper's method: stable steps only,
+        about 10^5 steps to steady state at R_d = 2, nz = 250).
+    rtol, atol
+        Local error tolerances of the adaptive step control.
+    steady_tol
+        Steady when max |d phi/d t_fast| < steady_tol (see the module docstring).
+    max_steps
+        Give up after this many accepted steps.
+    t_max_diff
+        When running to steady state, give up at this t_D (units of h^2/D_ref).
+    n_out
+        Number of output samples when ``t_end`` is given; when running to steady state the
+        sample is uniformly spaced with between ``n_out`` and ``2 n_out`` points.
+    """
+
+    method: str = "EXTRAP"
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    steady_tol: float = 1e-8
+    max_steps: int = 5_000_000
+    t_max_diff: float = 1e3
+    n_out: int = 201
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ParameterError(
+                f"method={self.method!r} is not known; choose one of: {', '.join(METHODS)}"
+            )
+        for name in ("rtol", "atol", "steady_tol", "t_max_diff"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ParameterError(f"{name}={v!r} is outside the accepted range (0, inf)")
+        if not (1e-14 <= self.rtol < 1):
+            raise ParameterError(f"rtol={self.rtol:g} is outside the accepted range [1e-14, 1)")
+        if int(self.max_steps) < 1:
+            raise ParameterError(
+                f"max_steps={self.max_steps} is outside the accepted range [1, inf)"
+            )
+        if int(self.n_out) < 3:
+            raise ParameterError(f"n_out={self.n_out} is outside the accepted range [3, inf)")
+        # canonical types, so equal settings spelled 10 or 10.0 give equal case ids
+        for name in ("rtol", "atol", "steady_tol", "t_max_diff"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        for name in ("max_steps", "n_out"):
+            object.__setattr__(self, name, int(getattr(self, name)))
+
+
+@dataclass
+class Trajectory:
+    """Raw integration output (times in t_D)."""
+
+    t: Array  #: sample times
+    phi: Array  #: states at the sample times, shape (len(t), nz)
+    t_steps: Array  #: accepted step ends (t = 0 included)
+    observed: Array  #: observer values at t_steps, shape (len(t_steps), k)
+    S_steps: Array  #: degree of segregation at t_steps
+    dS_steps: Array  #: its exact rate dS/dt_D at t_steps (a Hermite dense output with S_steps)
+    status: str  #: "steady", "t_end" or "failed"
+    message: str
+    n_steps: int
+    n_rhs: int
+    n_jac: int
+    n_lu: int
+    wall_time: float
+    d2S_steps: Array | None = None  #: d2S/dt_D^2 at t_steps (compiled engine; quintic Hermite)
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.status != "failed"
+
+
+def _segregation_and_rate(y: Array, f: Array, k_mean: float) -> tuple[float, float]:
+    """S = Var(phi)/(K(1-K)) and dS/dt = 2 mean((phi - mean) f)/(K(1-K)) (mean is conserved)."""
+    sigma2 = k_mean * (1.0 - k_mean)
+    dev = y - np.mean(y)
+    return float(np.mean(dev * dev) / sigma2), float(2.0 * np.mean(dev * f) / sigma2)
+
+
+_MESSAGES = {
+    "steady": "steady state (max rate < {tol:g})",
+    "t_end": "reached t_end",
+    "max_steps": "maximum number of steps ({max_steps}) reached at t_D={t:.6g}; increase max_steps",
+    "step_underflow": "step size underflow at t_D={t:.6g}: the problem is too stiff or "
+    "ill-posed for the tolerances",
+    "non_finite": "non-finite phi_s at t_D={t:.6g}",
+    "no_steady": "no steady state by t_D={t:.6g}; raise t_max_diff or loosen steady_tol",
+}
+

@@ -28,6 +28,11 @@ SHEARS = ("uniform", "band", "profile", "mu_i")
 _CHOICES = {"closure": CLOSURES, "pressure": PRESSURES, "shear": SHEARS}
 
 
+#: Derived scales (h, gdot, d_s) must lie in this range: far from under- and overflow, so that
+#: the products and quotients of several of them stay finite and normal.
+_TINY, _HUGE = 1e-100, 1e100
+
+
 class ParameterError(ValueError):
     """An input value outside its accepted range; the message names the parameter and the range."""
 
@@ -199,6 +204,26 @@ class Parameters:
                 raise ParameterError(
                     f"{name}={value!r} is not known; choose one of: {', '.join(choices)}"
                 )
+        self._check_derived()
+
+    def _check_derived(self) -> None:
+        """Refuse a set whose derived h, gdot or d_s is not a positive, normal, finite float.
+
+        Each input may be in range while a derived quantity over- or underflows (g = 1e-320
+        gives h = inf; mu_w = 1e300 with Table 1 gives gdot = 5e-300): nothing downstream can be
+        computed from such a set, so it is refused here, naming the inputs that set the value.
+        """
+        derived = (
+            ("the layer height h", self.layer_height, "mu_w, mu1, p0, rho_grain, g, phi_solid"),
+            ("the shear rate u0/h", self.shear_rate, "u0 and the inputs of h"),
+            ("the small-grain diameter d_l/R_d", self.d_small, "d_large, size_ratio"),
+        )
+        for what, value, inputs in derived:
+            if not (math.isfinite(value) and _TINY <= value <= _HUGE):
+                raise ParameterError(
+                    f"{what} = {value:g} is outside what can be computed [{_TINY:g}, {_HUGE:g}]: "
+                    f"check {inputs}"
+                )
 
     # ----------------------------------------------------------------- construction helpers
     @classmethod
@@ -213,6 +238,10 @@ class Parameters:
         Unknown names are rejected with the list of accepted names. String values are converted
         to numbers for the numeric fields, so ``{"p0": "500"}`` works.
         """
+        if not isinstance(values, Mapping):
+            raise ParameterError(
+                f"parameters must be a mapping of canonical names to values, got {values!r}"
+            )
         names = cls.field_names()
         unknown = sorted(set(values) - set(names))
         if unknown:

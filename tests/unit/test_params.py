@@ -180,3 +180,43 @@ def test_critical_size_ratio_gives_pe_c_for_every_closure(closure, k):
     rc, _ = theory.critical_size_ratio(p)
     assert rc > 1.0
     assert make_closure(p.replace(size_ratio=rc)).Pe == pytest.approx(theory.PE_CRITICAL, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kwargs, what",
+    [
+        ({"g": 1e-320}, "layer height"),
+        ({"phi_solid": 1e-300}, "layer height"),
+        ({"mu_w": 1e300}, "layer height"),
+        ({"u0": 1e-300}, "shear rate"),
+        ({"size_ratio": 1e300}, "small-grain diameter"),
+    ],
+)
+def test_derived_scales_out_of_reach_rejected_at_construction(kwargs, what):
+    # each input is in range, but h, gdot or d_s over- or underflows: refused here, not later
+    with pytest.raises(ParameterError, match=what):
+        Parameters(**kwargs)
+
+
+@given(
+    st.sampled_from(["g", "p0", "u0", "rho_grain", "d_large", "phi_solid", "mu_w"]),
+    st.floats(min_value=-300, max_value=300),
+)
+def test_any_decade_gives_finite_derived_scales_or_a_parameter_error(name, exponent):
+    value = 10.0**exponent
+    if name == "phi_solid":
+        value = min(value, 1.0)
+    if name == "mu_w":
+        value = 0.342 + value
+    try:
+        p = Parameters(**{name: value})
+    except ParameterError:
+        return
+    for derived in (p.layer_height, p.shear_rate, p.d_small):
+        assert math.isfinite(derived) and derived > 0
+
+
+@pytest.mark.parametrize("values", [3, "size_ratio=2", [("size_ratio", 2)], None])
+def test_from_mapping_refuses_a_non_mapping(values):
+    with pytest.raises(ParameterError, match="mapping"):
+        Parameters.from_mapping(values)

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
-from .params import ParameterError
+from .params import ParameterError, real_array
 
 __all__ = ["INITIAL_CONDITIONS", "initial_profile", "check_initial_profile"]
 
@@ -50,10 +50,7 @@ def check_initial_profile(phi0: ArrayLike, nz: int | None = None) -> NDArray[np.
     It must be one-dimensional, of length ``nz`` when given (at least 8 cells), finite, within
     [0, 1], and not uniformly 0 or 1 (its mean is K, which must lie in (0, 1)).
     """
-    try:
-        arr = np.array(phi0, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError("initial profile must be an array of numbers") from None
+    arr = real_array(phi0, "initial profile")
     if arr.ndim != 1:
         raise ParameterError(f"initial profile must be one-dimensional, got shape {arr.shape}")
     if nz is not None and arr.size != nz:

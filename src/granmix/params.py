@@ -12,11 +12,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["CLOSURES", "PRESSURES", "SHEARS", "ParameterError", "Parameters", "FIELD_DOCS"]
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "CLOSURES",
+    "PRESSURES",
+    "SHEARS",
+    "ParameterError",
+    "Parameters",
+    "FIELD_DOCS",
+    "real_array",
+]
 
 #: Closure names accepted by ``Parameters.closure`` (the registry lives in :mod:`granmix.closures`).
 CLOSURES = ("trewhela2021", "constant", "schlick2015")
@@ -72,6 +84,24 @@ def _check_finite(name: str, value: float) -> float:
     if not math.isfinite(v):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     return v
+
+
+def real_array(
+    values: Any, what: str, expected: str = "an array of numbers"
+) -> NDArray[np.float64]:
+    """``values`` as a float array, refusing complex, non-numeric and ragged input.
+
+    numpy casts a complex array to real with only a warning (dropping the imaginary part);
+    input data are refused instead, naming ``what`` and what was ``expected``.
+    """
+    if np.iscomplexobj(values):
+        raise ParameterError(f"{what} must be real numbers, got complex values")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", np.exceptions.ComplexWarning)
+            return np.array(values, dtype=float)
+    except (TypeError, ValueError, np.exceptions.ComplexWarning):
+        raise ParameterError(f"{what} must be {expected}") from None
 
 
 def _check_range(

@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from .params import ParameterError, Parameters
+from .params import ParameterError, Parameters, real_array
 
 __all__ = [
     "PRESSURE_MODELS",
@@ -218,13 +218,12 @@ class UserShear(ShearProfile):
                 epsrel=1e-12,
             )[0]
         else:
-            try:
-                arr = np.asarray(data, dtype=float)
-            except (TypeError, ValueError):
-                raise ParameterError(
-                    "shear_profile must be an array of shear rates, an (n, 2) array of "
-                    "(z [m], gdot [s-1]) rows, or a function of z [m]"
-                ) from None
+            arr = real_array(
+                data,
+                "shear_profile",
+                "an array of shear rates, an (n, 2) array of (z [m], gdot [s-1]) rows, or a "
+                "function of z [m]",
+            )
             if arr.ndim == 1:
                 if arr.size < 2:
                     raise ParameterError(
@@ -262,9 +261,10 @@ class UserShear(ShearProfile):
     def _eval_func(self, z: Array) -> Array:
         assert self._func is not None
         try:
-            g = np.asarray(self._func(z), dtype=float)
+            out = self._func(z)
         except Exception as exc:  # a user function: report, don't trace back
             raise ParameterError(f"shear_profile function failed at z in [0, h]: {exc}") from None
+        g = real_array(out, "shear_profile function values")
         g = np.broadcast_to(g, z.shape) if g.ndim == 0 else g
         if g.shape != z.shape:
             raise ParameterError(

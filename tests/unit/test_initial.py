@@ -220,3 +220,10 @@ def test_data_file_reader_reads_csv_and_comments(tmp_path):
     np.testing.assert_array_equal(read_table(path, "shear_profile"), [[0, 1], [0.05, 2], [0.1, 3]])
     with pytest.raises(ParameterError, match="cannot read"):
         read_table(tmp_path / "missing.txt", "shear_profile")
+
+
+def test_complex_initial_profile_refused():
+    # numpy would cast it to real with only a warning, silently dropping the imaginary part
+    phi0 = np.r_[np.zeros(100), np.ones(150)] * (1 + 0j)
+    with pytest.raises(ParameterError, match="complex"):
+        check_initial_profile(phi0)

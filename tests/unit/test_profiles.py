@@ -546,3 +546,13 @@ def test_steady_state_with_shear_profiles_converges_at_second_order(shear):
         errs.append(np.abs(run.phi_final - run.exact.cell_averages(nz)).max())
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(orders >= 1.85), (errs, orders)
+
+
+@pytest.mark.parametrize(
+    "data",
+    [np.ones(10) * (1 + 1j), lambda z: z * (1 + 1j)],
+    ids=["array", "function"],
+)
+def test_complex_shear_profile_refused(data):
+    with pytest.raises(ParameterError, match="complex"):
+        make_shear(Parameters(shear="profile"), make_pressure(Parameters()), data)

@@ -99,6 +99,8 @@ def read_toml(path: str | os.PathLike) -> dict[str, Any]:
         raise ParameterError(f"config {os.fspath(path)!r}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"config {os.fspath(path)!r}: invalid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"config {os.fspath(path)!r}: not a text (UTF-8 TOML) file") from None
 
 
 def load_config(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]]:

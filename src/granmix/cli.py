@@ -21,6 +21,7 @@ from .exact.steady import exact_steady_state
 from .initial import INITIAL_CONDITIONS
 from .io.config import load_config
 from .io.netcdf import SCALAR_VARIABLES
+from .io.paths import check_output_file, check_output_folder, plot_suffixes
 from .params import FIELD_DOCS, ParameterError, Parameters
 from .solvers import METHODS
 
@@ -149,9 +150,12 @@ def run(
     method = method or settings.get("method", "EXTRAP")
     t_end = t_end if t_end is not None else settings.get("t_end")
     solver = Solver(method=method)
-    for target in (out, plot):
-        if target is not None and target.exists() and target.is_dir():
-            raise ParameterError(f"output path {str(target)!r} is a folder, not a file")
+    if out is not None:
+        check_output_file(out, "the run file")
+    if plot is not None:
+        check_output_file(plot, "the figure", plot_suffixes())
+    if out is not None and plot is not None and out.resolve() == plot.resolve():
+        raise ParameterError(f"--out and --plot name the same file {str(out)!r}; give two paths")
     try:
         result = simulate(
             p,
@@ -296,6 +300,7 @@ def reproduce(out, nz, workers, scheduler, no_figures, quiet) -> None:
     from .study.jobs import reproduce as run_reproduce
 
     Grid(nz)  # validate before any work
+    check_output_folder(out, "the results folder")
     job = run_reproduce(
         out,
         nz=nz,
@@ -329,6 +334,7 @@ def sweep(config, out, workers, scheduler, quiet) -> None:
     from .study.jobs import sweep as run_sweep_job
 
     load_sweep_config(config)  # validate the whole file before any work
+    check_output_folder(out, "the sweep folder")
     job = run_sweep_job(
         config, out, workers=_positive_workers(workers), scheduler=scheduler, progress=not quiet
     )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from granmix.cli import main
@@ -20,3 +22,72 @@ def test_binary_config_file_is_one_line(command, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a text" in err[0], err
     assert not out.exists()
+
+
+def _run_fails(args, capsys, expect):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--size-ratio", "1.5", *args])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expect in err[0], err
+
+
+def test_out_under_a_regular_file_refused_before_computing(tmp_path, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    _run_fails(["--out", str(blocker / "run.nc")], capsys, "is not a folder")
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_out_into_proc_refused(capsys):
+    _run_fails(["--out", "/proc/granmix-run.nc"], capsys, "cannot write the run file")
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes to a mode-0555 folder")
+def test_out_into_read_only_folder_refused(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        _run_fails(["--out", str(ro / "run.nc")], capsys, "cannot write the run file")
+    finally:
+        ro.chmod(0o755)
+
+
+def test_plot_with_unknown_suffix_refused_and_nothing_written(tmp_path, capsys):
+    out = tmp_path / "run.nc"
+    _run_fails(["--out", str(out), "--plot", str(tmp_path / "fig.xyz")], capsys, "suffix '.xyz'")
+    assert not out.exists()
+
+
+def test_plot_into_proc_refused_and_nothing_written(tmp_path, capsys):
+    out = tmp_path / "run.nc"
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("needs Linux /proc")
+    _run_fails(["--out", str(out), "--plot", "/proc/fig.png"], capsys, "cannot write the figure")
+    assert not out.exists()
+
+
+def test_out_and_plot_the_same_file_refused(tmp_path, capsys):
+    same = tmp_path / "x.png"
+    _run_fails(["--out", str(same), "--plot", str(same)], capsys, "the same file")
+    assert not same.exists()
+
+
+@pytest.mark.parametrize("command", ["reproduce", "sweep"])
+def test_results_folder_that_cannot_be_written_refused(command, tmp_path, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    args = [command, "--out", str(blocker / "results")]
+    if command == "sweep":
+        cfg = tmp_path / "s.toml"
+        cfg.write_text("[sweep.grid]\nsize_ratio = [1.5]\n")
+        args += ["--config", str(cfg)]
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is not a folder" in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["afile"] + (["s.toml"] if command == "sweep" else [])
+    )

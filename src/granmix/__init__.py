@@ -4,7 +4,7 @@ The public API, re-exported by name::
 
     import granmix as gm
     run = gm.simulate(gm.Parameters(size_ratio=2.0), ic="unstable")
-    ds = run.to_dataset()          # xarray.Dataset, the same contract as `granmix run --out`
+    ds = run.to_dataset()          # xarray.Dataset: the run file's contract (gm.write_netcdf)
 """
 
 from . import diagnostics, theory
@@ -22,6 +22,7 @@ from .diagnostics import (
     degree_of_segregation,
     mixing_layer,
     tau_max_mixing,
+    tau_segregation,
     variance_budget,
 )
 from .exact.colehopf import cole_hopf_profile, cole_hopf_segregation
@@ -77,6 +78,7 @@ __all__ = [
     "simulate_batch",
     "steady_batch",
     "tau_max_mixing",
+    "tau_segregation",
     "theory",
     "variance_budget",
     "write_netcdf",

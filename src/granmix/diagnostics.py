@@ -1,9 +1,9 @@
 """Diagnostics: pure functions of a profile or of a run's S(t) record.
 
 Degree of segregation and mixing (Section 3), the variance budget of eq. (evolution-eq-seg-2),
-the mixing-layer thickness by the curvature method (Section 4), the time to maximum mixing
-(Section 5) and mass. None of them integrates anything; they work equally on a live run and on a
-saved dataset.
+the mixing-layer thickness by the curvature method (Section 4), the time to maximum mixing and the
+segregation time (Section 5). None of them integrates anything; they work equally on a live run
+and on a saved dataset.
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ __all__ = [
     "variance_budget",
     "mixing_layer",
     "tau_max_mixing",
+    "tau_segregation",
+    "power_law_fit",
     "hermite",
     "hermite_eval",
 ]
@@ -213,6 +215,58 @@ def _interval_min(f, t0: float, t1: float) -> tuple[float, float]:
     return min(cands, key=lambda c: c[1])
 
 
+class _DenseS:
+    """The Hermite dense output of S from its record at step ends (cubic from S and dS/dt,
+    quintic with d2S/dt2 too): exact rates from the variance budget, not differences."""
+
+    def __init__(
+        self, t: ArrayLike, S: ArrayLike, dS_dt: ArrayLike, d2S_dt2: ArrayLike | None = None
+    ) -> None:
+        self.t, self.S, self.dS = (np.asarray(x, dtype=float) for x in (t, S, dS_dt))
+        self.dd = None if d2S_dt2 is None else np.asarray(d2S_dt2, dtype=float)
+
+    def piece(self, lo: int):
+        """The interpolant on [t[lo], t[lo + 1]]."""
+        t, S, dS, dd = self.t, self.S, self.dS, self.dd
+        if dd is None:
+            return hermite(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1])
+        return hermite(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1], dd[lo], dd[lo + 1])
+
+    def minimum(self) -> tuple[float, float] | None:
+        """(t, S) of the minimum of S if it is a transient one (not at either end), else None."""
+        t, S = self.t, self.S
+        k = int(np.argmin(S))
+        if k == S.size - 1 or k == 0:  # no transient minimum (k = 0: S never fell, nothing moved)
+            return None
+        best = (float(t[k]), float(S[k]))
+        for lo in (k - 1, k):
+            if 0 <= lo and lo + 1 < S.size:
+                cand = _interval_min(self.piece(lo), t[lo], t[lo + 1])
+                if cand[1] < best[1]:
+                    best = cand
+        return best
+
+    def first_crossing(self, level: float, rising: bool, t_from: float) -> float:
+        """First time >= ``t_from`` at which S reaches ``level`` (from below if ``rising``).
+
+        The first step end at or beyond the level is found and the crossing refined in the
+        interval before it (from ``t_from`` if that falls inside it). NaN if never reached.
+        """
+        t = self.t
+        sign = 1.0 if rising else -1.0
+        lo = int(np.clip(np.searchsorted(t, t_from, side="right") - 1, 0, t.size - 1))
+        f0 = self.piece(lo) if lo + 1 < t.size else (lambda x: self.S[-1])
+        if sign * (float(f0(t_from)) - level) >= 0.0:
+            return float(t_from)
+        hit = np.flatnonzero(sign * (self.S[lo + 1 :] - level) >= 0.0)
+        if hit.size == 0:
+            return float("nan")
+        k = lo + 1 + int(hit[0])
+        a = t_from if k == lo + 1 else t[k - 1]
+        f = self.piece(k - 1)
+        return float(brentq(lambda x: float(f(x)) - level, a, t[k], xtol=1e-14))
+
+
 def tau_max_mixing(
     t: ArrayLike,
     S: ArrayLike,
@@ -237,35 +291,85 @@ def tau_max_mixing(
       of S; NaN if S has none.
     - ``ic="mixed"``: NaN (a mixed start is most mixed at t = 0).
     """
-    t, S, dS = (np.asarray(x, dtype=float) for x in (t, S, dS_dt))
-    dd = None if d2S_dt2 is None else np.asarray(d2S_dt2, dtype=float)
-
-    def piece(lo: int):
-        if dd is None:
-            return hermite(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1])
-        return hermite(t[lo], t[lo + 1], S[lo], S[lo + 1], dS[lo], dS[lo + 1], dd[lo], dd[lo + 1])
-
+    dense = _DenseS(t, S, dS_dt, d2S_dt2)
     if ic in ("unstable", "user"):
-        k = int(np.argmin(S))
-        if k == S.size - 1 or k == 0:  # no transient minimum (k = 0: S never fell, nothing moved)
-            return float("nan")
-        best = (t[k], S[k])
-        for lo in (k - 1, k):
-            if 0 <= lo and lo + 1 < S.size:
-                cand = _interval_min(piece(lo), t[lo], t[lo + 1])
-                if cand[1] < best[1]:
-                    best = cand
-        return float(best[0])
+        best = dense.minimum()
+        return float("nan") if best is None else best[0]
     if ic == "stable":
         if S_inf is None or not np.isfinite(S_inf) or S_inf >= 1.0:
             return float("nan")  # unknown, or nothing mixes (M_inf = 0)
         target = 1.0 - fraction * (1.0 - S_inf)  # M >= f M_inf  <=>  S <= target
-        hit = np.flatnonzero(S <= target)
-        if hit.size == 0:
-            return float("nan")
-        k = int(hit[0])
-        if k == 0:
-            return float(t[0])
-        f = piece(k - 1)
-        return float(brentq(lambda x: float(f(x)) - target, t[k - 1], t[k], xtol=1e-14))
+        return dense.first_crossing(target, rising=False, t_from=float(dense.t[0]))
     return float("nan")
+
+
+def tau_segregation(
+    t: ArrayLike,
+    S: ArrayLike,
+    dS_dt: ArrayLike,
+    ic: str,
+    S_inf: float | None,
+    fraction: float = 0.99,
+    d2S_dt2: ArrayLike | None = None,
+) -> float:
+    """Segregation time tau_seg: how long S takes to settle on S_inf (Sections 1 and 5).
+
+    The paper's second timescale, of restratification toward the stable state; Section 5 argues
+    tau_seg ~ Pe^-1 (in h^2/D units) over a unit height, from eq. (nl_phi_nu-2). Definition
+    (on the same Hermite dense output of S as :func:`tau_max_mixing`): the approach starts at
+    t0 with S0 = S(t0), and
+
+        tau_seg = t99 - t0,  t99 = first t >= t0 with S(t) - S0 >= ``fraction`` (S_inf - S0)
+
+    (the inequality taken in the direction from S0 to S_inf), with ``fraction`` = 0.99:
+
+    - ``ic="unstable"`` (and ``"user"``): t0 = tau_m, the time of the transient minimum of S
+      (maximum mixing), S0 = S_min: the time from maximum mixing until S has recovered 99 % of
+      S_inf - S_min. NaN if S has no transient minimum.
+    - ``ic="stable"`` and ``"mixed"``: t0 = 0, S0 = S(0): the time for S to complete 99 % of its
+      approach to S_inf (falling from 1 for the stable start, rising from 0 for the mixed one).
+      For the stable start (S0 = 1) this is the paper's own rule for the stable start's tau_m
+      (M >= 0.99 M_inf), so tau_seg = tau_m there.
+
+    NaN where it is not defined: S_inf unknown or not finite (the run is not steady),
+    S_inf = S0 (nothing to approach), or the level never reached.
+    """
+    if S_inf is None or not np.isfinite(S_inf):
+        return float("nan")
+    dense = _DenseS(t, S, dS_dt, d2S_dt2)
+    if ic in ("unstable", "user"):
+        best = dense.minimum()
+        if best is None:
+            return float("nan")
+        t0, s0 = best
+    elif ic in ("stable", "mixed"):
+        t0, s0 = float(dense.t[0]), float(dense.S[0])
+    else:
+        return float("nan")
+    if S_inf == s0:
+        return float("nan")
+    level = s0 + fraction * (S_inf - s0)
+    return dense.first_crossing(level, rising=S_inf > s0, t_from=t0) - t0
+
+
+def power_law_fit(
+    x: ArrayLike,
+    y: ArrayLike,
+    x_min: float = 0.0,
+    x_max: float = np.inf,
+    min_points: int = 3,
+) -> tuple[float, float, int] | None:
+    """Least-squares fit of log y = a log x + b over the finite y > 0 with x_min < x < x_max.
+
+    Used for the effective exponents of tau_m(Pe) and tau_seg(Pe) across a study (Section 5,
+    eq. tau_m_scaling). Returns ``(a, b, n)`` (n points used), or None with fewer than
+    ``min_points``.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(x) & np.isfinite(y) & (x > x_min) & (x < x_max) & (y > 0)
+    n = int(ok.sum())
+    if n < max(min_points, 2):
+        return None
+    a, b = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
+    return float(a), float(b), n

@@ -1,1 +1,2 @@
-"""Files: run and study datasets (:mod:`.netcdf`) and the user's input files (:mod:`.config`)."""
+"""Files: NetCDF datasets (:mod:`.netcdf`), the atomic writer behind every file (:mod:`.atomic`)
+and the user's input files (:mod:`.config`)."""

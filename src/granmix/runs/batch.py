@@ -2,8 +2,8 @@
 
 :func:`simulate_batch` runs many cases through the compiled engine at once (parallel threads,
 chunked so memory stays bounded) and returns one labelled dataset with a ``case`` dimension:
-S and M on a common time grid, the final profiles, S_inf, delta_m and tau_m. A case that fails
-is reported in ``status``/``message`` and NaN in its results; the others are unaffected.
+S and M on a common time grid, the final profiles, S_inf, delta_m, tau_m and tau_seg. A case that
+fails is reported in ``status``/``message`` and NaN in its results; the others are unaffected.
 
 :func:`steady_batch` gives the exact steady state of many parameter sets without time stepping
 (vectorised over cases): S_inf, delta_m and the profile.
@@ -18,12 +18,13 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from .._version import __version__
-from ..diagnostics import hermite_eval, mixing_layer_above, tau_max_mixing
+from ..diagnostics import hermite_eval, mixing_layer_above, tau_max_mixing, tau_segregation
 from ..grid import Grid
 from ..initial import initial_profile
 from ..model import SegregationModel, static_cells
 from ..params import ParameterError, Parameters
 from ..solvers import Solver
+from ..variables import variable
 
 __all__ = ["simulate_batch", "steady_batch"]
 
@@ -31,6 +32,18 @@ Array = NDArray[np.float64]
 
 _CHUNK = 256  # cases per compiled call (bounds the step-record memory)
 _RECORDS = 20_000  # step records per case in batch mode (max_steps)
+#: the scalar results of :func:`simulate_batch`, one per case
+_BATCH_SCALARS = (
+    "Pe",
+    "S_inf",
+    "delta_m",
+    "tau_m_hat",
+    "tau_m_diff",
+    "tau_seg",
+    "tau_seg_hat",
+    "tau_seg_diff",
+    "t_steady_diff",
+)
 
 
 def _as_list(x, n: int) -> list:
@@ -79,10 +92,7 @@ def simulate_batch(
         if t_hat is None
         else np.asarray(t_hat, dtype=float)
     )
-    out = {
-        name: np.full(n, np.nan)
-        for name in ("Pe", "S_inf", "delta_m", "tau_m_hat", "tau_m_diff", "t_steady_diff")
-    }
+    out = {name: np.full(n, np.nan) for name in _BATCH_SCALARS}
     S = np.full((n, t_out.size), np.nan)
     final = np.full((n, nz), np.nan)
     status = np.empty(n, dtype=object)
@@ -127,33 +137,22 @@ def simulate_batch(
             out["delta_m"][i] = mixing_layer_above(final[i], static_cells(m))[2]
             tau = tau_max_mixing(t_rec, s_rec, ds_rec, ics[i], s_rec[-1], d2S_dt2=dds_rec)
             out["tau_m_diff"][i], out["tau_m_hat"][i] = tau, tau * per[j]
+            seg = tau_segregation(t_rec, s_rec, ds_rec, ics[i], s_rec[-1], d2S_dt2=dds_rec)
+            out["tau_seg_diff"][i], out["tau_seg_hat"][i] = seg, seg * per[j]
+            out["tau_seg"][i] = seg * m.seconds_per_t_diff
             out["t_steady_diff"][i] = t_rec[-1]
-    units = {
-        "Pe": "1",
-        "S_inf": "1",
-        "delta_m": "1",
-        "tau_m_hat": "1",
-        "tau_m_diff": "1",
-        "t_steady_diff": "1",
-    }
-    long = {
-        "Pe": "Peclet number at phi_s = K",
-        "S_inf": "steady degree of segregation",
-        "delta_m": "mixing-layer thickness / h (curvature method)",
-        "tau_m_hat": "time to maximum mixing in units of h/f_sl(K)",
-        "tau_m_diff": "time to maximum mixing in units of h^2/D_sl(K)",
-        "t_steady_diff": "time to steady state in units of h^2/D_sl(K)",
-    }
-    data = {k: ("case", v, {"units": units[k], "long_name": long[k]}) for k, v in out.items()}
-    data["S"] = (("case", "t_hat"), S, {"units": "1", "long_name": "degree of segregation"})
-    data["M"] = (("case", "t_hat"), 1.0 - S, {"units": "1", "long_name": "degree of mixing"})
-    data["phi_s_final"] = (("case", "z_hat"), final, {"units": "1", "long_name": "final phi_s"})
-    data["status"] = ("case", status.astype(str), {"long_name": "solver status"})
-    data["n_steps"] = ("case", n_steps, {"units": "1", "long_name": "solver steps"})
+    over = {"over": ("case",), "time": "t_hat", "height": "z_hat"}
+    data = {name: variable(name, v, **over) for name, v in out.items()}
+    held = {"comment": "on a common t_hat grid, held at S_inf after steady state"}
+    data["S"] = variable("S", S, **over, **held)
+    data["M"] = variable("M", 1.0 - S, **over, **held)
+    data["phi_s_final"] = variable("phi_s_final", final, **over)
+    data["status"] = variable("status", status.astype(str), dtype=None, **over)
+    data["n_steps"] = variable("n_steps", n_steps, dtype=None, **over)
     coords = {
-        "t_hat": ("t_hat", t_out, {"units": "1", "long_name": "segregation time t f_sl(K)/h"}),
-        "z_hat": ("z_hat", grid.centres, {"units": "1", "long_name": "z/h"}),
-        "ic": ("case", np.array(ics, dtype=str), {"long_name": "initial condition"}),
+        "t_hat": variable("t_hat", t_out, time="t_hat"),
+        "z_hat": variable("z_hat", grid.centres, height="z_hat"),
+        "ic": variable("ic", np.array(ics, dtype=str), dtype=None, **over),
     }
     for name in Parameters.field_names():
         coords[name] = ("case", np.array([getattr(p, name) for p in params]))
@@ -360,19 +359,17 @@ def _steady_batch_closed(params: list[Parameters], closures: list, nz: int) -> x
 
 
 def _steady_dataset(params, pe, s_inf, delta, profile, zc) -> xr.Dataset:
+    # the steady states are exact: described by the table's *_exact entries
+    over = {"over": ("case",), "height": "z_hat"}
     return xr.Dataset(
         {
-            "Pe": ("case", pe, {"units": "1", "long_name": "Peclet number at phi_s = K"}),
-            "S_inf": ("case", s_inf, {"units": "1", "long_name": "exact steady S"}),
-            "delta_m": ("case", delta, {"units": "1", "long_name": "exact mixing-layer thickness"}),
-            "phi_s": (
-                ("case", "z_hat"),
-                profile,
-                {"units": "1", "long_name": "exact steady phi_s"},
-            ),
+            "Pe": variable("Pe", pe, **over),
+            "S_inf": variable("S_inf", s_inf, spec="S_inf_exact", **over),
+            "delta_m": variable("delta_m", delta, spec="delta_m_exact", **over),
+            "phi_s": variable("phi_s", profile, spec="phi_s_exact", **over),
         },
         coords={
-            "z_hat": ("z_hat", zc, {"units": "1"}),
+            "z_hat": variable("z_hat", zc, height="z_hat"),
             **{
                 name: ("case", np.array([getattr(p, name) for p in params]))
                 for name in Parameters.field_names()

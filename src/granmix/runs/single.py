@@ -23,6 +23,7 @@ from ..diagnostics import (
     degree_of_segregation,
     mixing_layer_above,
     tau_max_mixing,
+    tau_segregation,
     variance_budget,
 )
 from ..exact.steady import ExactSteadyState, SeparableSteadyState, exact_steady_state
@@ -32,6 +33,7 @@ from ..model import SegregationModel, required_nz, static_cells
 from ..params import ParameterError, Parameters
 from ..profiles import ShearData
 from ..solvers import Solver, Trajectory, integrate
+from .dataset import run_to_dataset
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -211,10 +213,27 @@ class Run:
     def tau_m_hat(self) -> float:
         return self.tau_m_diff * self.model.t_hat_per_t_diff
 
+    @cached_property
+    def tau_seg_diff(self) -> float:
+        """Segregation time in t_D units (see :func:`~granmix.diagnostics.tau_segregation`).
+
+        NaN unless the run reached steady state (S_inf is the run's own steady value).
+        """
+        tr = self.trajectory
+        return tau_segregation(
+            tr.t_steps, tr.S_steps, tr.dS_steps, self.ic, self.S_inf, d2S_dt2=tr.d2S_steps
+        )
+
+    @property
+    def tau_seg(self) -> float:
+        return self.tau_seg_diff * self.model.seconds_per_t_diff
+
+    @property
+    def tau_seg_hat(self) -> float:
+        return self.tau_seg_diff * self.model.t_hat_per_t_diff
+
     def to_dataset(self) -> xr.Dataset:
         """The run as a labelled :class:`xarray.Dataset` (the NetCDF file contract)."""
-        from ..io.netcdf import run_to_dataset
-
         return run_to_dataset(self)
 
 

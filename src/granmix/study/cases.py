@@ -22,7 +22,6 @@ import hashlib
 import itertools
 import json
 import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,9 +30,12 @@ from typing import Any
 import xarray as xr
 
 from ..initial import INITIAL_CONDITIONS
-from ..io.netcdf import open_dataset, run_to_dataset, write_netcdf
+from ..io.atomic import TEMP_GLOB, write_json_atomic
+from ..io.netcdf import open_dataset, variable_names, write_netcdf
 from ..params import ParameterError, Parameters
+from ..runs.dataset import run_to_dataset
 from ..solvers import Solver
+from ..variables import SCALAR_VARIABLES
 
 __all__ = ["Case", "CaseOutcome", "SweepResult", "grid_cases", "run_case", "run_sweep"]
 
@@ -173,11 +175,10 @@ class SweepResult:
         return [open_dataset(o.path) for o in self.outcomes if o.path is not None]
 
 
-def _write_json_atomic(path: Path, data: dict) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=1)
-    os.replace(tmp, path)
+def _is_current(path: Path) -> bool:
+    """A finished run file that holds every scalar of today's contract (a file written by an
+    older granmix, without e.g. ``tau_seg``, is computed again)."""
+    return path.exists() and set(SCALAR_VARIABLES) <= variable_names(path)
 
 
 def _executor(workers: int, scheduler: str | None, runs: Path):
@@ -198,7 +199,7 @@ def _executor(workers: int, scheduler: str | None, runs: Path):
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover
         raise ParameterError(
-            "--scheduler needs dask.distributed: pip install distributed"
+            f"scheduler={scheduler!r} needs dask.distributed: pip install distributed"
         ) from None
     if scheduler == "local":
         cluster = LocalCluster(
@@ -264,13 +265,13 @@ def run_sweep(
     runs = Path(out) / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     # temporary files of an interrupted sweep (one sweep per folder at a time)
-    for stale in runs.glob(".*.tmp"):
+    for stale in runs.glob(TEMP_GLOB):
         stale.unlink(missing_ok=True)
     outcomes: dict[str, CaseOutcome] = {}
     todo = []
     for cid, c in unique.items():
         path = runs / f"{cid}.nc"
-        if path.exists():
+        if _is_current(path):
             outcomes[cid] = CaseOutcome(c, "cached", path)
         else:
             todo.append(c)
@@ -285,7 +286,7 @@ def run_sweep(
                 failed.unlink()
             outcomes[case.id] = CaseOutcome(case, "done", path)
         else:
-            _write_json_atomic(failed, {"case": case.canonical(), "message": message})
+            write_json_atomic(failed, {"case": case.canonical(), "message": message})
             outcomes[case.id] = CaseOutcome(case, "failed", None, message)
 
     # longest first (finer grids, larger R_d, unstable starts), so the pool's tail stays short

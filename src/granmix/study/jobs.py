@@ -17,8 +17,9 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
+from ..io.atomic import atomic_path, write_text_atomic
 from ..io.config import RUN_KEYS, read_toml
-from ..io.netcdf import SCALAR_VARIABLES, write_netcdf
+from ..io.netcdf import write_netcdf
 from ..params import ParameterError, Parameters
 from ..report import render_report
 from ..solvers import Solver
@@ -30,6 +31,7 @@ from ..study.paper import (
     paper_cases,
     study_key,
 )
+from ..variables import SCALAR_VARIABLES, variable
 
 __all__ = ["JobResult", "reproduce", "sweep", "load_sweep_config", "SUMMARY_COLUMNS"]
 
@@ -47,12 +49,6 @@ class JobResult:
     @property
     def ok(self) -> bool:
         return self.sweep.ok
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _summary_rows(datasets: list[xr.Dataset]) -> list[dict[str, Any]]:
@@ -77,8 +73,7 @@ def _summary_rows(datasets: list[xr.Dataset]) -> list[dict[str, Any]]:
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         if rows:
             writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
             writer.writeheader()
@@ -86,7 +81,6 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
                 writer.writerow(
                     {k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()}
                 )
-    os.replace(tmp, path)
 
 
 def reproduce(
@@ -127,7 +121,7 @@ def reproduce(
         files += make_figures(study, out)
     elapsed = time.perf_counter() - start
     if np.isfinite(study["S_inf"].values).sum() == len(paper_cases(nz)):
-        _write_text_atomic(out / "report.md", render_report(study, elapsed))
+        write_text_atomic(out / "report.md", render_report(study, elapsed))
         files.append(out / "report.md")
     return JobResult(out, result, files, elapsed)
 
@@ -135,8 +129,10 @@ def reproduce(
 def _sweep_dataset(datasets: list[xr.Dataset]) -> xr.Dataset:
     """One dataset with a ``case`` dimension: parameters as coordinates, scalars as variables."""
     n = len(datasets)
-    coords: dict[str, Any] = {"case": ("case", [ds.attrs.get("case_id", "") for ds in datasets])}
-    coords["ic"] = ("case", [ds.attrs["ic"] for ds in datasets])
+    over = {"over": ("case",), "height": "z_hat"}
+    ids = [ds.attrs.get("case_id", "") for ds in datasets]
+    coords: dict[str, Any] = {"case": variable("case", ids, dtype=None, **over)}
+    coords["ic"] = variable("ic", [ds.attrs["ic"] for ds in datasets], dtype=None, **over)
     coords["nz"] = ("case", [int(ds.attrs["nz"]) for ds in datasets])
     coords["method"] = ("case", [ds.attrs["method"] for ds in datasets])
     for name in Parameters.field_names():
@@ -144,17 +140,11 @@ def _sweep_dataset(datasets: list[xr.Dataset]) -> xr.Dataset:
         coords[name] = ("case", values)
     data = {}
     for name in SUMMARY_COLUMNS:
-        units, long_name = datasets[0][name].attrs["units"], datasets[0][name].attrs["long_name"]
-        data[name] = xr.Variable(
-            "case", [float(ds[name]) for ds in datasets], {"units": units, "long_name": long_name}
-        )
+        data[name] = variable(name, [float(ds[name]) for ds in datasets], **over)
     if n and len({int(ds.attrs["nz"]) for ds in datasets}) == 1:
-        data["phi_s_final"] = xr.Variable(
-            ("case", "z_hat"),
-            np.array([ds["phi_s"].values[-1] for ds in datasets]),
-            {"units": "1", "long_name": "final phi_s"},
-        )
-        coords["z_hat"] = ("z_hat", datasets[0]["z_hat"].values, {"units": "1"})
+        final = np.array([ds["phi_s"].values[-1] for ds in datasets])
+        data["phi_s_final"] = variable("phi_s_final", final, **over)
+        coords["z_hat"] = variable("z_hat", datasets[0]["z_hat"].values, height="z_hat")
     return xr.Dataset(
         data, coords=coords, attrs={"title": "granmix sweep", "granmix_version": __version__}
     )

@@ -28,6 +28,7 @@ from ..diagnostics import hermite_eval
 from ..params import Parameters
 from ..solvers import Solver
 from ..study.cases import Case
+from ..variables import SCALAR_VARIABLES, variable
 
 __all__ = [
     "PAPER_SIZE_RATIOS",
@@ -89,27 +90,6 @@ def study_key(ds: xr.Dataset) -> tuple[str, float, int]:
     return ds.attrs["ic"], round(float(ds.attrs["size_ratio"]), 9), int(ds.attrs["nz"])
 
 
-def _var(dims, data, units, long_name, **attrs) -> xr.Variable:
-    return xr.Variable(
-        dims, np.asarray(data, dtype=float), {"units": units, "long_name": long_name, **attrs}
-    )
-
-
-SCALARS = {
-    # name: (units, long name)
-    "Pe": ("1", "Peclet number at phi_s = K, eq. (Peclet)"),
-    "S_inf": ("1", "steady degree of segregation (numerical)"),
-    "S_inf_theory": ("1", "steady degree of segregation, eq. (SPe) at Pe(K)"),
-    "S_inf_exact": ("1", "steady degree of segregation of the exact steady state"),
-    "delta_m": ("1", "mixing-layer thickness / h, curvature method (numerical)"),
-    "delta_m_theory": ("1", "mixing-layer thickness / h, 2 ln(2+sqrt3)/Pe capped at 1"),
-    "delta_m_exact": ("1", "mixing-layer thickness / h of the exact steady state"),
-    "tau_m": ("s", "time to maximum mixing"),
-    "tau_m_hat": ("1", "time to maximum mixing in units of h/f_sl(K)"),
-    "tau_m_diff": ("1", "time to maximum mixing in units of h^2/D_sl(K)"),
-}
-
-
 def assemble_study(
     runs: Mapping[tuple[str, float, int], xr.Dataset],
     nz: int = 250,
@@ -125,7 +105,7 @@ def assemble_study(
     """
     params = params or Parameters()
     shape = (len(ICS), ALL_RD.size)
-    scal = {name: np.full(shape, np.nan) for name in SCALARS}
+    scal = {name: np.full(shape, np.nan) for name in SCALAR_VARIABLES}
     extra = {
         name: np.full(shape, np.nan)
         for name in (
@@ -167,7 +147,7 @@ def assemble_study(
             continue
         if n != nz:
             continue
-        for name in SCALARS:
+        for name in SCALAR_VARIABLES:
             scal[name][i, j] = float(ds[name])
         extra["t_steady"][i, j] = float(ds["t"][-1])
         extra["z1"][i, j] = ds["delta_m"].attrs["z1"]
@@ -192,43 +172,27 @@ def assemble_study(
         phi_exact[j] = ds["phi_s_exact"].values
         if abs(r - 2.0) < 1e-9:
             rd2[ic] = ds
-    dims = ("ic", "size_ratio")
-    data = {name: _var(dims, scal[name], *SCALARS[name]) for name in SCALARS}
-    data["delta_m_lithostatic_estimate"] = _var(
-        dims, lith, "1", "mixing-layer thickness / h for lithostatic pressure, eq. (delta_m_Pe_eff)"
-    )
-    data["t_steady"] = _var(dims, extra["t_steady"], "s", "time at which the run became steady")
-    for name, ln in (("z1", "lower"), ("z2", "upper")):
-        data[name] = _var(dims, extra[name], "1", f"{ln} mixing-layer edge / h (numerical)")
-        data[f"{name}_exact"] = _var(
-            dims, extra[f"{name}_exact"], "1", f"{ln} mixing-layer edge / h (exact steady state)"
-        )
-    data["n_steps"] = _var(dims, extra["n_steps"], "1", "solver steps")
-    data["wall_time"] = _var(dims, extra["wall_time"], "s", "solver wall time")
-    fine = f"on {2 * nz} cells (grid-convergence appendix)"
-    data["tau_m_hat_fine"] = _var(dims, extra["tau_m_hat_fine"], "1", f"tau_m_hat {fine}")
-    data["tau_m_diff_fine"] = _var(dims, extra["tau_m_diff_fine"], "1", f"tau_m_diff {fine}")
-    data["S_inf_fine"] = _var(dims, extra["S_inf_fine"], "1", f"S_inf {fine}")
-    data["delta_m_fine"] = _var(dims, extra["delta_m_fine"], "1", f"delta_m {fine}")
-    data["S"] = _var(
-        dims + ("t_hat",), S, "1", "degree of segregation (held at S_inf after steady state)"
-    )
-    data["M"] = _var(dims + ("t_hat",), 1.0 - S, "1", "degree of mixing 1 - S")
-    data["phi_s_final"] = _var(dims + ("z_hat",), phi_final, "1", "steady phi_s (numerical)")
-    data["phi_s_exact"] = _var(
-        ("size_ratio", "z_hat"), phi_exact, "1", "steady phi_s of the exact steady state"
+    case = {"over": ("ic", "size_ratio"), "time": "t_hat", "height": "z_hat"}
+    data = {name: variable(name, scal[name], **case) for name in SCALAR_VARIABLES}
+    data["delta_m_lithostatic_estimate"] = variable("delta_m_lithostatic_estimate", lith, **case)
+    for name, values in extra.items():
+        data[name] = variable(name, values, **case)
+    held = {"comment": "on a common t_hat grid, held at S_inf after steady state"}
+    data["S"] = variable("S", S, **case, **held)
+    data["M"] = variable("M", 1.0 - S, **case, **held)
+    data["phi_s_final"] = variable("phi_s_final", phi_final, **case)
+    data["phi_s_exact"] = variable(
+        "phi_s_exact", phi_exact, over=("size_ratio",), height="z_hat"
     )
     curv = np.full(shape + (nz,), np.nan)
     dz = 1.0 / nz
     curv[..., 1:-1] = (phi_final[..., :-2] - 2 * phi_final[..., 1:-1] + phi_final[..., 2:]) / dz**2
-    data["d2phi_dz2_final"] = _var(
-        dims + ("z_hat",), curv, "1", "second derivative of the steady phi_s in z_hat (numerical)"
-    )
+    data["d2phi_dz2_final"] = variable("d2phi_dz2_final", curv, **case)
     coords = {
-        "ic": ("ic", list(ICS), {"long_name": "initial condition"}),
-        "size_ratio": ("size_ratio", ALL_RD, {"units": "1", "long_name": "R_d = d_l/d_s"}),
-        "t_hat": ("t_hat", t_hat, {"units": "1", "long_name": "segregation time t f_sl(K)/h"}),
-        "z_hat": ("z_hat", z_hat, {"units": "1", "long_name": "nondimensional height z/h"}),
+        "ic": variable("ic", list(ICS), over=("ic",), dtype=None),
+        "size_ratio": variable("size_ratio", ALL_RD, over=("size_ratio",)),
+        "t_hat": variable("t_hat", t_hat, time="t_hat"),
+        "z_hat": variable("z_hat", z_hat, height="z_hat"),
     }
     if len(rd2) == 2:
         t2 = np.linspace(0.0, max(float(d["t_hat"][-1]) for d in rd2.values()), 301)
@@ -237,27 +201,10 @@ def assemble_study(
             d = rd2[ic]
             th, ph = d["t_hat"].values, d["phi_s"].values
             fields.append(np.array([np.interp(t2, th, ph[:, k]) for k in range(nz)]).T)
-        coords["t_hat_rd2"] = (
-            "t_hat_rd2",
-            t2,
-            {"units": "1", "long_name": "segregation time (R_d = 2 fields)"},
+        coords["t_hat_rd2"] = variable("t_hat_rd2", t2, time="t_hat_rd2")
+        data["phi_s_rd2"] = variable(
+            "phi_s_rd2", np.array(fields), over=("ic",), time="t_hat_rd2", height="z_hat"
         )
-        data["phi_s_rd2"] = _var(
-            ("ic", "t_hat_rd2", "z_hat"),
-            np.array(fields),
-            "1",
-            "phi_s(t_hat, z_hat) at R_d = 2 (linear in time between the run's samples)",
-        )
-    lith_vars = {
-        "delta_m_lithostatic": "mixing-layer thickness / h under lithostatic pressure (numerical)",
-        "delta_m_lithostatic_exact": (
-            "mixing-layer thickness / h of the exact steady state under lithostatic pressure"
-        ),
-        "S_inf_lithostatic": "steady degree of segregation under lithostatic pressure (numerical)",
-        "S_inf_lithostatic_exact": (
-            "steady degree of segregation of the exact steady state under lithostatic pressure"
-        ),
-    }
     source = {
         "delta_m_lithostatic": "delta_m",
         "delta_m_lithostatic_exact": "delta_m_exact",
@@ -265,14 +212,14 @@ def assemble_study(
         "S_inf_lithostatic_exact": "S_inf_exact",
     }
     lith_nz = set()
-    for name, long_name in lith_vars.items():
+    for name in source:
         values = np.full(ALL_RD.size, np.nan)
         for r, ds in (lithostatic or {}).items():
             matches = np.flatnonzero(np.isclose(ALL_RD, r))
             if matches.size == 1:
                 values[matches[0]] = float(ds[source[name]])
                 lith_nz.add(int(ds.attrs["nz"]))
-        data[name] = _var(("size_ratio",), values, "1", long_name)
+        data[name] = variable(name, values, over=("size_ratio",))
     attrs = {
         "title": "granmix: the paper's 62-run study",
         "granmix_version": __version__,

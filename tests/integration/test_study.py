@@ -422,3 +422,16 @@ def test_unreachable_scheduler_is_a_parameter_error_quickly(tmp_path):
         run_sweep([GOOD[0]], tmp_path, workers=2, scheduler="tcp://127.0.0.1:1", progress=False)
     assert time.monotonic() - t0 < 20
     assert not _finished(tmp_path / "runs")
+
+
+def test_a_run_file_from_an_older_contract_is_computed_again(tmp_path):
+    # a file without today's scalars (an older granmix, before tau_seg) is not a finished case
+    first = run_sweep([BASE], tmp_path, workers=1, progress=False)
+    path = first.outcomes[0].path
+    old = gm.open_dataset(path).drop_vars(["tau_seg", "tau_seg_hat", "tau_seg_diff"])
+    gm.write_netcdf(old, path)
+    again = run_sweep([BASE], tmp_path, workers=1, progress=False)
+    assert [o.status for o in again.outcomes] == ["done"]
+    assert "tau_seg" in gm.open_dataset(path)
+    third = run_sweep([BASE], tmp_path, workers=1, progress=False)
+    assert [o.status for o in third.outcomes] == ["cached"]

@@ -1,11 +1,16 @@
 """The claims report: every claim of the paper beside what the model gives, with a verdict.
 
-Verdicts are computed from the study dataset with the criteria written next to each claim; the
-model is never tuned towards a claim. Verdicts: ``reproduced``, ``partly``, ``not reproduced``.
+The report is a list of claims, :data:`CLAIMS`, in report order: one small function each, of the
+study dataset (``study.nc``), returning a :class:`Claim` (the claim as the paper states it, the
+paper's value, the model's value, a verdict and the reason) or None where the study has no data for
+it. The physics comes from the study dataset and :mod:`granmix.theory`; the report only compares,
+with the criterion written next to each claim. The model is never tuned towards a claim.
+Verdicts: ``reproduced``, ``partly``, ``not reproduced``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,18 +18,34 @@ import xarray as xr
 
 from . import theory
 from ._version import __version__
-from .closures import make_closure
+from .diagnostics import power_law_fit
 from .params import Parameters
 
-__all__ = ["Claim", "evaluate_claims", "power_law_exponent", "render_report"]
+__all__ = [
+    "Claim",
+    "CLAIMS",
+    "HIGH_PE_WINDOWS",
+    "LOW_PE_WINDOWS",
+    "evaluate_claims",
+    "power_law_exponent",
+    "window_exponents",
+    "render_report",
+]
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
+
+#: fits of tau(Pe) "at high Pe" are made over Pe > w Pe_c for each w (several windows, so a
+#: verdict does not hang on one choice of where high Pe begins)
+HIGH_PE_WINDOWS = (1.0, 2.0, 5.0, 10.0)
+#: fits "at low Pe" over Pe < w Pe_c for each w
+LOW_PE_WINDOWS = (1.5, 2.0, 3.0, 4.0)
 
 
 @dataclass(frozen=True)
 class Claim:
     key: str
     paper: str  #: the claim as the paper states it
+    paper_value: str  #: the paper's number (or range, or exponent)
     model: str  #: what the model gives here
     verdict: str
     reason: str  #: why, in one or two sentences (always given where not reproduced)
@@ -36,289 +57,406 @@ def _params(study: xr.Dataset, size_ratio: float) -> Parameters:
 
 
 def power_law_exponent(pe: np.ndarray, tau: np.ndarray, pe_min: float) -> float:
-    """Least-squares exponent a of tau = c Pe^a over the runs with Pe > pe_min."""
-    ok = np.isfinite(pe) & np.isfinite(tau) & (pe > pe_min) & (tau > 0)
-    if ok.sum() < 3:
-        return float("nan")
-    return float(np.polyfit(np.log(pe[ok]), np.log(tau[ok]), 1)[0])
+    """Least-squares exponent a of tau = c Pe^a over the runs with Pe > pe_min (NaN if < 3)."""
+    fit = power_law_fit(pe, tau, pe_min)
+    return float("nan") if fit is None else fit[0]
+
+
+def window_exponents(
+    pe: np.ndarray, tau: np.ndarray, windows: Sequence[float], above: bool
+) -> list[tuple[float, float, int]]:
+    """(w, a, n) for each window: the exponent a of tau ~ Pe^a fitted over the n runs with
+    Pe > w Pe_c (``above``) or Pe < w Pe_c; a is NaN with fewer than 3 runs."""
+    out = []
+    for w in windows:
+        lo, hi = (w * theory.PE_CRITICAL, np.inf) if above else (0.0, w * theory.PE_CRITICAL)
+        fit = power_law_fit(pe, tau, lo, hi)
+        out.append((w, np.nan, 0) if fit is None else (w, fit[0], fit[2]))
+    return out
+
+
+def _windows_text(fits: list[tuple[float, float, int]], above: bool) -> str:
+    sign = ">" if above else "<"
+    def edge(w: float) -> str:
+        return "Pe_c" if w == 1 else f"{w:g} Pe_c"
+
+    return ", ".join(f"{a:+.2f} (Pe {sign} {edge(w)}, {n} runs)" for w, a, n in fits)
+
+
+def _count_verdict(n_ok: int, n: int) -> str:
+    """reproduced if the criterion holds in all n cases, partly in some, not reproduced in none."""
+    return REPRODUCED if n and n_ok == n else PARTLY if n_ok else NOT
 
 
 def _row(study: xr.Dataset, name: str, ic: str) -> np.ndarray:
     return study[name].sel(ic=ic).values
 
 
-def evaluate_claims(study: xr.Dataset) -> list[Claim]:
-    """Evaluate each claim of the paper on the study dataset."""
-    rd = study["size_ratio"].values
-    pe_c = theory.PE_CRITICAL
-    claims: list[Claim] = []
-
-    # 1. Pe(R_d = 2) = 15.85
+# ---------------------------------------------------------------------- the claims, in order
+def claim_pe_rd2(study: xr.Dataset) -> Claim:
+    """Pe(R_d = 2) = 15.85 (Fig. 4 caption), within 0.5 %."""
     pe2 = float(study["Pe"].sel(ic="stable", size_ratio=2.0))
     rel = abs(pe2 - 15.85) / 15.85
-    pe2_e21 = make_closure(_params(study, 2.0).replace(E=2.1)).Pe
-    claims.append(
-        Claim(
-            "Pe_rd2",
-            "Pe(R_d = 2) = 15.85",
-            f"{pe2:.4f} ({100 * rel:.2f} % below)",
-            REPRODUCED if rel < 5e-3 else NOT,
-            f"Table 1 exactly gives {pe2:.4f}; the printed 15.85 is what E rounded to 2.1 gives "
-            f"({pe2_e21:.3f}).",
-        )
+    pe2_e21 = theory.peclet(_params(study, 2.0).replace(E=2.1))
+    side = "below" if pe2 < 15.85 else "above"
+    return Claim(
+        "Pe_rd2",
+        "Pe(R_d = 2) = 15.85",
+        "15.85",
+        f"{pe2:.4f} ({100 * rel:.2f} % {side})",
+        REPRODUCED if rel < 5e-3 else NOT,
+        f"Table 1 exactly gives {pe2:.4f}; the printed 15.85 is what E rounded to 2.1 gives "
+        f"({pe2_e21:.3f}).",
     )
 
-    # 2. R_c
+
+def claim_rc(study: xr.Dataset) -> Claim:
+    """Both roots of eq. (Rc), to the paper's two decimals."""
     rc, rneg = study.attrs["R_c"], study.attrs["R_c_negative"]
     ok = round(rc, 2) == 1.27 and round(rneg, 2) == -0.22
-    claims.append(
-        Claim(
-            "R_c",
-            "R_c ~= 1.27 (and a negative root ~= -0.22)",
-            f"{rc:.4f} and {rneg:.4f}",
-            REPRODUCED if ok else NOT,
-            "positive and negative roots of eq. (Rc) with Table 1.",
-        )
+    return Claim(
+        "R_c",
+        "R_c ~= 1.27 (and a negative root ~= -0.22)",
+        "1.27, -0.22",
+        f"{rc:.4f} and {rneg:.4f}",
+        REPRODUCED if ok else NOT,
+        "positive and negative roots of eq. (Rc) with Table 1.",
     )
 
-    # 3. Pe range
+
+#: the Pe span the paper states for its study (Section 2)
+PAPER_PE_RANGE = (0.8, 200.0)
+
+
+def claim_pe_range(study: xr.Dataset) -> Claim:
+    """The study's Pe span against the paper's stated span: each end within 10 % -> reproduced;
+    the span inside the stated one but an end further off -> partly; beyond it -> not."""
+    lo_p, hi_p = PAPER_PE_RANGE
     pe_all = study["Pe"].values[np.isfinite(study["Pe"].values)]
-    pe_local = make_closure(_params(study, float(rd.max()))).pe_max()
-    inside = pe_all.min() >= 0.8 and pe_all.max() <= 200
-    claims.append(
-        Claim(
-            "Pe_range",
-            "0.8 <= Pe <= 200 over the study",
-            f"{pe_all.min():.3f} <= Pe(K) <= {pe_all.max():.1f}",
-            REPRODUCED if inside else NOT,
-            f"Pe at phi_s = K; the local Pe(phi_s) of the closure reaches {pe_local:.0f} where "
-            f"phi_s -> 0 at R_d = {rd.max():g}.",
-        )
+    lo, hi = float(pe_all.min()), float(pe_all.max())
+    err_lo, err_hi = abs(lo / lo_p - 1.0), abs(hi / hi_p - 1.0)
+    inside = lo >= lo_p and hi <= hi_p
+    if err_lo <= 0.1 and err_hi <= 0.1:
+        verdict = REPRODUCED
+    else:
+        verdict = PARTLY if inside else NOT
+    rd_max = float(study["size_ratio"].values.max())
+    pe_local = theory.peclet_max(_params(study, rd_max))
+    ends = []
+    for name, err, value, paper in (("lower", err_lo, lo, lo_p), ("upper", err_hi, hi, hi_p)):
+        if err > 0.1:
+            ends.append(f"the {name} end {paper:g} is {100 * err:.0f} % off ({value:.4g})")
+    gap = "; ".join(ends) if ends else "both ends within 10 %"
+    return Claim(
+        "Pe_range",
+        "0.8 <= Pe <= 200 over the study",
+        "0.8 ... 200",
+        f"{lo:.3f} <= Pe(K) <= {hi:.1f}",
+        verdict,
+        f"the spans are compared end by end (10 %): {gap}"
+        + (", though every Pe lies inside the stated range" if inside and ends else "")
+        + f". Pe at phi_s = K; the local Pe(phi_s) of the closure reaches {pe_local:.0f} where "
+        f"phi_s -> 0 at R_d = {rd_max:g}.",
     )
 
-    # 4. S_inf follows eq. (SPe)
+
+def claim_s_inf_spe(study: xr.Dataset) -> Claim:
+    """S_inf against eq. (SPe): max deviation < 5e-3 reproduced, < 5e-2 partly."""
     s_num = study["S_inf"].values
     dev = np.nanmax(np.abs(s_num - study["S_inf_theory"].values))
     dev_exact = np.nanmax(np.abs(s_num - study["S_inf_exact"].values))
-    verdict = REPRODUCED if dev < 5e-3 else PARTLY if dev < 5e-2 else NOT
-    claims.append(
-        Claim(
-            "S_inf_SPe",
-            "S_inf follows eq. (SPe), S = 1 - (4/Pe) tanh(Pe/4)",
-            f"max |S_inf - eq. (SPe)| = {dev:.4f}; max |S_inf - exact| = {dev_exact:.1e}",
-            verdict,
-            "eq. (SPe) is the constant-Pe result; with the E term Pe grows where small grains are "
-            "scarce (Pe(0)/Pe(1) = 1 + E (R_d - 1)), which lowers S_inf. The exact steady state of "
-            "the same phi-dependent closure matches the simulations.",
-        )
+    return Claim(
+        "S_inf_SPe",
+        "S_inf follows eq. (SPe), S = 1 - (4/Pe) tanh(Pe/4)",
+        "eq. (SPe)",
+        f"max |S_inf - eq. (SPe)| = {dev:.4f}; max |S_inf - exact| = {dev_exact:.1e}",
+        REPRODUCED if dev < 5e-3 else PARTLY if dev < 5e-2 else NOT,
+        "eq. (SPe) is the constant-Pe result; with the E term Pe grows where small grains are "
+        "scarce (Pe(0)/Pe(1) = 1 + E (R_d - 1)), which lowers S_inf. The exact steady state of "
+        "the same phi-dependent closure matches the simulations.",
     )
 
-    # 5. S_inf grows with R_d and never reaches 1
+
+def claim_s_inf_monotone(study: xr.Dataset) -> Claim:
+    """S_inf strictly increasing in R_d for both starts, and below 1."""
+    s_num = study["S_inf"].values
     mono = all(np.all(np.diff(v[np.isfinite(v)]) > 0) for v in s_num)
     smax = float(np.nanmax(s_num))
-    claims.append(
-        Claim(
-            "S_inf_monotone",
-            "S_inf grows with R_d and never reaches 1",
-            f"S_inf rises monotonically from {np.nanmin(s_num):.4f} to {smax:.4f}",
-            REPRODUCED if mono and smax < 1 else NOT,
-            "both starts.",
-        )
+    return Claim(
+        "S_inf_monotone",
+        "S_inf grows with R_d and never reaches 1",
+        "increasing, < 1",
+        f"S_inf rises {'monotonically' if mono else 'NOT monotonically'} from "
+        f"{np.nanmin(s_num):.4f} to {smax:.4f}",
+        REPRODUCED if mono and smax < 1 else NOT,
+        "both starts.",
     )
 
-    # 6. steady state independent of the start
+
+def claim_steady_independent(study: xr.Dataset) -> Claim:
+    """Final profiles of both starts equal to 1e-5."""
     both = np.isfinite(study["phi_s_final"].values).all(axis=(0, 2))
     diff = np.abs(
         study["phi_s_final"].sel(ic="stable").values[both]
         - study["phi_s_final"].sel(ic="unstable").values[both]
     ).max()
-    claims.append(
-        Claim(
-            "steady_independent",
-            "the steady state does not depend on the start",
-            f"max |phi_stable - phi_unstable| = {diff:.1e} over {both.sum()} R_d",
-            REPRODUCED if diff < 1e-5 else NOT,
-            "stopping tolerance 1e-8 on the rate.",
-        )
+    return Claim(
+        "steady_independent",
+        "the steady state does not depend on the start",
+        "independent",
+        f"max |phi_stable - phi_unstable| = {diff:.1e} over {both.sum()} R_d",
+        REPRODUCED if diff < 1e-5 else NOT,
+        "stopping tolerance 1e-8 on the rate.",
     )
 
-    # 7. transient minimum of S for the unstable start
+
+def claim_transient_minimum(study: xr.Dataset) -> Claim:
+    """Every unstable run has min S below S_inf (by more than 1e-6)."""
     s_t = study["S"].sel(ic="unstable").values
     s_inf_u = _row(study, "S_inf", "unstable")
     has = np.isfinite(s_inf_u)
     depth = s_inf_u[has] - np.nanmin(s_t[has], axis=-1)
     n_min = int(np.sum(depth > 1e-6))
-    claims.append(
-        Claim(
-            "transient_minimum",
-            "the unstable start passes through a transient minimum of S",
-            f"{n_min}/{has.sum()} runs; S_inf - min S from {depth.min():.2e} to {depth.max():.3f}",
-            REPRODUCED if n_min == has.sum() else PARTLY if n_min else NOT,
-            "the minimum is shallow at low Pe, where diffusion dominates.",
-        )
+    return Claim(
+        "transient_minimum",
+        "the unstable start passes through a transient minimum of S",
+        "a minimum in every run",
+        f"{n_min}/{has.sum()} runs; S_inf - min S from {depth.min():.2e} to {depth.max():.3f}",
+        _count_verdict(n_min, int(has.sum())),
+        "the minimum is shallow at low Pe, where diffusion dominates.",
     )
 
-    # 8. delta_m within 5 % of 2.634/Pe on average
+
+def claim_delta_m_5pct(study: xr.Dataset) -> Claim:
+    """Mean relative gap to 2.634/Pe: <= 5 % reproduced, <= 10 % partly."""
+    rd = study["size_ratio"].values
     d_num = study["delta_m"].values
     rel_th = np.abs(d_num / study["delta_m_theory"].values - 1)
     rel_ex = np.abs(d_num / study["delta_m_exact"].values - 1)
     above = (rd[None, :] > study.attrs["R_c"]) & np.isfinite(d_num)
     m_all, m_above = np.nanmean(rel_th), np.mean(rel_th[above])
-    claims.append(
-        Claim(
-            "delta_m_5pct",
-            "numeric delta_m within 5 % of 2.634/Pe on average",
-            f"mean |delta_m/(2.634/Pe) - 1| = {100 * m_all:.1f} % (all runs), "
-            f"{100 * m_above:.1f} % (R_d > R_c); against the exact steady state "
-            f"{100 * np.nanmean(rel_ex):.1f} %",
-            REPRODUCED if m_all <= 0.05 else PARTLY if m_all <= 0.10 else NOT,
-            "2.634/Pe is the constant-Pe logistic; with phi-dependent Pe the profile is steeper on "
-            "the large-grain side and the layer thinner. The gap is the closure, not the numerics: "
-            "the exact steady state of the same closure agrees with the runs.",
-        )
+    return Claim(
+        "delta_m_5pct",
+        "numeric delta_m within 5 % of 2.634/Pe on average",
+        "5 %",
+        f"mean |delta_m/(2.634/Pe) - 1| = {100 * m_all:.1f} % (all runs), "
+        f"{100 * m_above:.1f} % (R_d > R_c); against the exact steady state "
+        f"{100 * np.nanmean(rel_ex):.1f} %",
+        REPRODUCED if m_all <= 0.05 else PARTLY if m_all <= 0.10 else NOT,
+        "2.634/Pe is the constant-Pe logistic; with phi-dependent Pe the profile is steeper on "
+        "the large-grain side and the layer thinner. The gap is the closure, not the numerics: "
+        "the exact steady state of the same closure agrees with the runs.",
     )
 
-    # 9. delta_m = 1 below R_c
+
+def claim_delta_m_saturated(study: xr.Dataset) -> Claim:
+    """delta_m = 1 exactly for every run below R_c, < 1 for every run above."""
+    rd = study["size_ratio"].values
+    d_num = study["delta_m"].values
     below = rd < study.attrs["R_c"]
     d_below = d_num[:, below][np.isfinite(d_num[:, below])]
     d_above = d_num[:, ~below][np.isfinite(d_num[:, ~below])]
     ok = np.all(d_below == 1.0) and np.all(d_above < 1.0)
-    claims.append(
-        Claim(
-            "delta_m_saturated",
-            "delta_m = 1 below R_c (domain-spanning layer)",
-            f"delta_m = 1 for all {d_below.size} runs with R_d < R_c; largest above: "
-            f"{d_above.max():.3f}",
-            REPRODUCED if ok else NOT,
-            "curvature method, wall rule.",
-        )
+    return Claim(
+        "delta_m_saturated",
+        "delta_m = 1 below R_c (domain-spanning layer)",
+        "1 below R_c",
+        f"delta_m = 1 for {int(np.sum(d_below == 1.0))} of {d_below.size} runs with R_d < R_c; "
+        f"largest above: {d_above.max():.3f}",
+        REPRODUCED if ok else NOT,
+        "curvature method, wall rule.",
     )
 
-    # 10. lithostatic estimate converges at large R_d
+
+def claim_lithostatic_converges(study: xr.Dataset) -> Claim:
+    """eq. (delta_m_Pe_eff) against 2.634/Pe over R_d > R_c: reproduced if they converge in
+    relative terms (within 5 % at the largest R_d), partly if only the absolute gap vanishes (at
+    the largest R_d below 10 % of its largest value), else not."""
+    rd = study["size_ratio"].values
     lith = _row(study, "delta_m_lithostatic_estimate", "stable")
     const = _row(study, "delta_m_theory", "stable")
-    ratio = lith / const
-    big = rd >= 3
-    gap = np.abs(lith - const)
+    sel = (rd > study.attrs["R_c"]) & np.isfinite(lith) & np.isfinite(const)
+    rd_s, gap = rd[sel], np.abs(lith[sel] - const[sel])
+    rel = np.abs(lith[sel] / const[sel] - 1.0)
+    rel_conv = bool(rel[-1] <= 0.05)
+    abs_conv = bool(gap[-1] <= 0.1 * gap.max())
+    verdict = REPRODUCED if rel_conv else PARTLY if abs_conv else NOT
     p = _params(study, 2.0)
-    p_lith = p.rho_grain * p.phi_solid * p.g * p.layer_height * (1 - p.small_fraction)
-    claims.append(
-        Claim(
-            "lithostatic_converges",
-            "the lithostatic estimate, eq. (delta_m_Pe_eff), converges to the constant-pressure "
-            "prediction at large R_d",
-            f"absolute gap {gap[np.isclose(rd, 1.5)][0]:.3f} at R_d = 1.5 -> "
-            f"{gap[-1]:.4f} at R_d = {rd[-1]:g}; ratio fixed at {np.nanmean(ratio[big]):.3f}",
-            PARTLY,
-            f"both estimates tend to 0, so their difference does; but their ratio is "
-            f"rho Phi g h (1 - K)/p0 = {p_lith:.0f} Pa / {p.p0:g} Pa at every R_d, so they never "
-            "converge in relative terms.",
-        )
+    p_k = float(theory.lithostatic_pressure(p, p.small_fraction))
+    j15 = np.flatnonzero(np.isclose(rd_s, 1.5))
+    first = int(j15[0]) if j15.size else 0
+    ratio = lith[sel] / const[sel]
+    return Claim(
+        "lithostatic_converges",
+        "the lithostatic estimate, eq. (delta_m_Pe_eff), converges to the constant-pressure "
+        "prediction at large R_d",
+        "converges",
+        f"absolute gap {gap[first]:.3f} at R_d = {rd_s[first]:g} -> {gap[-1]:.4f} at R_d = "
+        f"{rd_s[-1]:g}; ratio {ratio[first]:.3f} -> {ratio[-1]:.3f}",
+        verdict,
+        f"relative gap at R_d = {rd_s[-1]:g}: {100 * rel[-1]:.0f} % (criterion 5 %); absolute gap "
+        f"{100 * gap[-1] / gap.max():.0f} % of its largest (criterion 10 %). Both estimates tend "
+        f"to 0, so their difference does; their ratio is p(z = K)/p0 = rho Phi g h (1 - K)/p0 = "
+        f"{p_k:.0f} Pa / {p.p0:g} Pa at every R_d, so in relative terms they "
+        + ("converge." if rel_conv else "never converge."),
     )
 
-    # 10b. the simulated lithostatic layer against the estimate (beyond the paper's runs)
-    if "delta_m_lithostatic" in study and np.isfinite(study["delta_m_lithostatic"].values).any():
-        sim = study["delta_m_lithostatic"].values
-        exact_l = study["delta_m_lithostatic_exact"].values
-        uni = _row(study, "delta_m", "stable")
-        above = (rd > rd[np.argmax(sim < 1)] - 1e-9) & np.isfinite(sim) & (sim < 1)
-        est_over = lith[above] / sim[above] - 1.0
-        corr = sim[above] / uni[above] - 1.0
-        sim_exact = np.nanmax(np.abs(sim[above] / exact_l[above] - 1.0))
-        med = float(np.median(np.abs(est_over)))
-        # est/sim = (2.634/Pe over the uniform-pressure numerics) x (the estimate's depth factor
-        # over the simulated lithostatic/uniform ratio)
-        base_f = float(np.median(const[above] / uni[above]))
-        depth_f = float(np.median((lith[above] / const[above]) / (sim[above] / uni[above])))
-        verdict = REPRODUCED if med <= 0.1 else PARTLY if med <= 0.3 else NOT
-        j2 = int(np.flatnonzero(np.isclose(rd, 2.0))[0])
-        claims.append(
-            Claim(
-                "lithostatic_simulated",
-                "with lithostatic pressure the mixing layer is given by eq. (delta_m_Pe_eff); "
-                "the correction to constant pressure is present but small",
-                f"simulated (nz = {study.attrs.get('lithostatic_nz', '?')}, {int(above.sum())} "
-                f"runs with delta_m < 1): delta_m = {sim[j2]:.4f} at R_d = 2 (estimate "
-                f"{lith[j2]:.4f}, uniform pressure {uni[j2]:.4f}); the estimate is "
-                f"{100 * np.min(est_over):+.0f} % to {100 * np.max(est_over):+.0f} % off the "
-                f"simulation (median |.| {100 * med:.0f} %); lithostatic/uniform - 1 = "
-                f"{100 * np.min(corr):+.0f} % to {100 * np.max(corr):+.0f} %; simulation vs "
-                f"exact steady state within {100 * sim_exact:.1f} %",
-                verdict,
-                f"the estimate is the constant-Pe result 2.634/Pe times a fixed depth factor: the "
-                f"first already over-estimates the uniform-pressure numerics (median factor "
-                f"{base_f:.3f}, row 8), and the depth factor evaluated at z = K, phi = 1/2 "
-                f"under-states the thinning (median factor {depth_f:.3f}); the exact steady state "
-                "under p ~ (1 - z) is separable (G(phi) = z0 + ln(1 - z)/beta), so the simulated "
-                "layer is checked against it, not against the estimate.",
-            )
-        )
 
-    # 11. tau_m ~ Pe^-0.6 for both starts
-    fits = {}
-    for ic in ("stable", "unstable"):
-        pe = _row(study, "Pe", ic)
-        fits[ic] = (
-            power_law_exponent(pe, _row(study, "tau_m_hat", ic), pe_c),
-            power_law_exponent(pe, _row(study, "tau_m_diff", ic), pe_c),
-        )
-    match = {ic: abs(fits[ic][1] + 0.6) <= 0.05 for ic in fits}
-    match_hat = {ic: abs(fits[ic][0] + 0.6) <= 0.05 for ic in fits}
-    n_match = sum(match.values())
-    claims.append(
-        Claim(
-            "tau_m_scaling",
-            "tau_m ~ Pe^-0.6 for both starts (Pe > Pe_c)",
-            "exponent in t_hat units: stable {:+.3f}, unstable {:+.3f}; in h^2/D units: stable "
-            "{:+.3f}, unstable {:+.3f}".format(
-                fits["stable"][0], fits["unstable"][0], fits["stable"][1], fits["unstable"][1]
-            ),
-            REPRODUCED if n_match == 2 else PARTLY if n_match or any(match_hat.values()) else NOT,
-            "the paper's -0.6 is an exponent in the diffusive time h^2/D of Section 5 (in t_hat = "
-            "t f/h units the exponent is larger by exactly 1, since t_hat = Pe t_D)"
-            + (
-                ""
-                if match["unstable"]
-                else "; for the unstable start the fitted exponent is "
-                f"{fits['unstable'][1]:+.2f}, not -0.6"
-            )
-            + ".",
-        )
+def claim_lithostatic_simulated(study: xr.Dataset) -> Claim | None:
+    """The simulated lithostatic layer (beyond the paper's runs) against eq. (delta_m_Pe_eff):
+    median relative gap <= 10 % reproduced, <= 30 % partly. None without lithostatic runs."""
+    if "delta_m_lithostatic" not in study or not np.isfinite(
+        study["delta_m_lithostatic"].values
+    ).any():
+        return None
+    rd = study["size_ratio"].values
+    lith = _row(study, "delta_m_lithostatic_estimate", "stable")
+    const = _row(study, "delta_m_theory", "stable")
+    sim = study["delta_m_lithostatic"].values
+    exact_l = study["delta_m_lithostatic_exact"].values
+    uni = _row(study, "delta_m", "stable")
+    above = (rd > rd[np.argmax(sim < 1)] - 1e-9) & np.isfinite(sim) & (sim < 1)
+    est_over = lith[above] / sim[above] - 1.0
+    corr = sim[above] / uni[above] - 1.0
+    sim_exact = np.nanmax(np.abs(sim[above] / exact_l[above] - 1.0))
+    med = float(np.median(np.abs(est_over)))
+    # est/sim = (2.634/Pe over the uniform-pressure numerics) x (the estimate's depth factor
+    # over the simulated lithostatic/uniform ratio)
+    base_f = float(np.median(const[above] / uni[above]))
+    depth_f = float(np.median((lith[above] / const[above]) / (sim[above] / uni[above])))
+    j2 = int(np.flatnonzero(np.isclose(rd, 2.0))[0])
+    return Claim(
+        "lithostatic_simulated",
+        "with lithostatic pressure the mixing layer is given by eq. (delta_m_Pe_eff); "
+        "the correction to constant pressure is present but small",
+        "eq. (delta_m_Pe_eff)",
+        f"simulated (nz = {study.attrs.get('lithostatic_nz', '?')}, {int(above.sum())} "
+        f"runs with delta_m < 1): delta_m = {sim[j2]:.4f} at R_d = 2 (estimate "
+        f"{lith[j2]:.4f}, uniform pressure {uni[j2]:.4f}); the estimate is "
+        f"{100 * np.min(est_over):+.0f} % to {100 * np.max(est_over):+.0f} % off the "
+        f"simulation (median |.| {100 * med:.0f} %); lithostatic/uniform - 1 = "
+        f"{100 * np.min(corr):+.0f} % to {100 * np.max(corr):+.0f} %; simulation vs "
+        f"exact steady state within {100 * sim_exact:.1f} %",
+        REPRODUCED if med <= 0.1 else PARTLY if med <= 0.3 else NOT,
+        f"the estimate is the constant-Pe result 2.634/Pe times a fixed depth factor: the "
+        f"first already over-estimates the uniform-pressure numerics (median factor "
+        f"{base_f:.3f}, row 8), and the depth factor evaluated at z = K, phi = 1/2 "
+        f"under-states the thinning (median factor {depth_f:.3f}); the exact steady state "
+        "under p ~ (1 - z) is separable (G(phi) = z0 + ln(1 - z)/beta), so the simulated "
+        "layer is checked against it, not against the estimate.",
     )
 
-    # 12./13. low-Pe behaviour: effective exponent of tau_m(Pe) over Pe < 2 Pe_c
-    # criterion: "nearly independent" <=> |a| <= 0.2 (a third of the high-Pe 0.6)
-    def low_pe(ic: str) -> tuple[float, float, int]:
-        pe = _row(study, "Pe", ic)
-        low = np.isfinite(pe) & (pe < 2 * pe_c)
-        a_d = power_law_exponent(pe[low], _row(study, "tau_m_diff", ic)[low], 0.0)
-        a_h = power_law_exponent(pe[low], _row(study, "tau_m_hat", ic)[low], 0.0)
-        return a_d, a_h, int(low.sum())
 
-    a_d, a_h, n_low = low_pe("stable")
-    claims.append(
-        Claim(
-            "tau_m_low_pe_stable",
-            "stable start: tau_m nearly independent of Pe at low Pe",
-            f"over Pe < {2 * pe_c:.2f} ({n_low} runs) tau_m ~ Pe^a with a = {a_d:+.2f} in h^2/D "
-            f"units, {a_h:+.2f} in t_hat units",
-            REPRODUCED if abs(a_d) <= 0.2 else NOT,
-            "criterion |a| <= 0.2; holds in the diffusive time unit, as eq. (tau_m_scaling) "
-            "predicts, not in t_hat units.",
+def claim_tau_m_scaling(study: xr.Dataset) -> Claim:
+    """tau_m ~ Pe^-0.6: |a + 0.6| <= 0.05 in h^2/D units, in every window of
+    :data:`HIGH_PE_WINDOWS` for both starts -> reproduced; in some -> partly; in none -> not."""
+    fits = {
+        ic: window_exponents(
+            _row(study, "Pe", ic), _row(study, "tau_m_diff", ic), HIGH_PE_WINDOWS, True
         )
+        for ic in ("stable", "unstable")
+    }
+    ok = {ic: sum(abs(a + 0.6) <= 0.05 for _, a, _ in f) for ic, f in fits.items()}
+    n = sum(len(f) for f in fits.values())
+    summary = " and ".join(
+        f"{ic} start in {ok[ic]} of {len(fits[ic])} windows" for ic in ("stable", "unstable")
     )
-    u_d, u_h, n_low_u = low_pe("unstable")
-    claims.append(
-        Claim(
-            "tau_m_low_pe_unstable",
-            "unstable start: tau_m retains a measurable Pe dependence at low Pe",
-            f"over Pe < {2 * pe_c:.2f} ({n_low_u} runs) a = {u_d:+.2f} in h^2/D units, "
-            f"{u_h:+.2f} in t_hat units",
-            REPRODUCED if abs(u_d) > 0.2 else NOT,
-            "criterion |a| > 0.2 in h^2/D units (the unit in which the stable start is flat).",
-        )
+    return Claim(
+        "tau_m_scaling",
+        "tau_m ~ Pe^-0.6 for both starts (Pe > Pe_c)",
+        "-0.6",
+        f"exponent in h^2/D units, stable: {_windows_text(fits['stable'], True)}; unstable: "
+        f"{_windows_text(fits['unstable'], True)} (in t_hat units each is larger by 1)",
+        _count_verdict(sum(ok.values()), n),
+        "criterion |a + 0.6| <= 0.05 in the diffusive time h^2/D of Section 5 (t_hat = Pe t_D, "
+        f"so in t_hat units the exponent is larger by exactly 1); it holds for the {summary}.",
     )
-    return claims
+
+
+def _claim_tau_m_low_pe(study: xr.Dataset, ic: str) -> Claim:
+    fits = window_exponents(
+        _row(study, "Pe", ic), _row(study, "tau_m_diff", ic), LOW_PE_WINDOWS, False
+    )
+    flat = ic == "stable"  # stable: nearly independent; unstable: a measurable dependence
+    ok = [np.isfinite(a) and (abs(a) <= 0.2 if flat else abs(a) > 0.2) for _, a, _ in fits]
+    crit = "|a| <= 0.2 (a third of the high-Pe 0.6)" if flat else "|a| > 0.2"
+    return Claim(
+        f"tau_m_low_pe_{ic}",
+        "stable start: tau_m nearly independent of Pe at low Pe"
+        if flat
+        else "unstable start: tau_m retains a measurable Pe dependence at low Pe",
+        "a ~ 0" if flat else "a != 0",
+        f"tau_m ~ Pe^a with a (h^2/D units) = {_windows_text(fits, False)}; in t_hat units each "
+        "is larger by 1",
+        _count_verdict(sum(ok), len(fits)),
+        f"criterion {crit} in h^2/D units (the unit of eq. (tau_m_scaling)), judged in every "
+        f"window: it holds in {sum(ok)} of {len(fits)}"
+        + ("" if all(ok) or not any(ok) else ", so the verdict depends on where low Pe ends")
+        + ".",
+    )
+
+
+def claim_tau_m_low_pe_stable(study: xr.Dataset) -> Claim:
+    """Stable start: |a| <= 0.2 over Pe < w Pe_c in every window of :data:`LOW_PE_WINDOWS`."""
+    return _claim_tau_m_low_pe(study, "stable")
+
+
+def claim_tau_m_low_pe_unstable(study: xr.Dataset) -> Claim:
+    """Unstable start: |a| > 0.2 over Pe < w Pe_c in every window of :data:`LOW_PE_WINDOWS`."""
+    return _claim_tau_m_low_pe(study, "unstable")
+
+
+def claim_tau_seg_scaling(study: xr.Dataset) -> Claim | None:
+    """tau_seg ~ Pe^-1 (Section 5): the unstable start's restratification time,
+    |a + 1| <= 0.1 in h^2/D units in every window of :data:`HIGH_PE_WINDOWS` -> reproduced, in
+    some -> partly, in none -> not. None if the study has no tau_seg."""
+    if "tau_seg_diff" not in study:
+        return None
+    pe, tau = _row(study, "Pe", "unstable"), _row(study, "tau_seg_diff", "unstable")
+    fits = window_exponents(pe, tau, HIGH_PE_WINDOWS, True)
+    ok = sum(abs(a + 1.0) <= 0.1 for _, a, _ in fits)
+    hat = _row(study, "tau_seg_hat", "unstable")
+    fin = np.isfinite(hat)
+    return Claim(
+        "tau_seg_scaling",
+        "the segregation (restratification) timescale scales as tau_seg ~ Pe^-1 over a unit "
+        "height (Section 5)",
+        "-1",
+        f"unstable start, tau_seg = time from maximum mixing until S has recovered 99 % of "
+        f"S_inf - S_min: tau_seg ~ Pe^a with a (h^2/D units) = {_windows_text(fits, True)}; "
+        f"tau_seg_hat from {np.min(hat[fin]):.3g} to {np.max(hat[fin]):.3g} (t_hat units, "
+        "where Pe^-1 would be a constant)",
+        _count_verdict(ok, len(fits)),
+        f"criterion |a + 1| <= 0.1 in h^2/D units; it holds in {ok} of {len(fits)} windows. "
+        "The paper gives the scaling as an argument, not a measurement; the model's "
+        "restratification is slower than Pe^-1 (in t_hat units it lengthens with Pe). For the "
+        "stable start tau_seg is, by definition, the paper's own tau_m (the tau_m ~ Pe^-0.6 row).",
+    )
+
+
+#: The claims, in report order.
+CLAIMS: tuple[Callable[[xr.Dataset], Claim | None], ...] = (
+    claim_pe_rd2,
+    claim_rc,
+    claim_pe_range,
+    claim_s_inf_spe,
+    claim_s_inf_monotone,
+    claim_steady_independent,
+    claim_transient_minimum,
+    claim_delta_m_5pct,
+    claim_delta_m_saturated,
+    claim_lithostatic_converges,
+    claim_lithostatic_simulated,
+    claim_tau_m_scaling,
+    claim_tau_m_low_pe_stable,
+    claim_tau_m_low_pe_unstable,
+    claim_tau_seg_scaling,
+)
+
+
+def evaluate_claims(study: xr.Dataset) -> list[Claim]:
+    """Evaluate each claim of :data:`CLAIMS` on the study dataset (skipping those without data)."""
+    return [c for c in (f(study) for f in CLAIMS) if c is not None]
 
 
 def _convergence_table(study: xr.Dataset) -> list[str]:
@@ -360,8 +498,8 @@ def render_report(study: xr.Dataset, elapsed: float | None = None) -> str:
         "(Section 5). Verdicts are computed from `study.nc` by the criteria in "
         "`granmix/report.py`; nothing is tuned towards a claim.",
         "",
-        "| # | claim (paper) | model here | verdict | reason |",
-        "|---|---|---|---|---|",
+        "| # | claim (paper) | paper's value | model here | verdict | reason |",
+        "|---|---|---|---|---|---|",
     ]
 
     def cell(text: str) -> str:
@@ -369,7 +507,8 @@ def render_report(study: xr.Dataset, elapsed: float | None = None) -> str:
 
     for i, c in enumerate(claims, 1):
         out.append(
-            f"| {i} | {cell(c.paper)} | {cell(c.model)} | **{c.verdict}** | {cell(c.reason)} |"
+            f"| {i} | {cell(c.paper)} | {cell(c.paper_value)} | {cell(c.model)} | "
+            f"**{c.verdict}** | {cell(c.reason)} |"
         )
     tau_err = np.abs(
         study["tau_m_hat"]

@@ -23,6 +23,10 @@ __all__ = [
     "peclet_effective_lithostatic",
     "delta_m_lithostatic",
     "tau_m_asymptotes",
+    "peclet",
+    "peclet_max",
+    "lithostatic_pressure",
+    "tau_seg_scaling",
 ]
 
 Array = NDArray[np.float64]
@@ -146,3 +150,42 @@ def tau_m_asymptotes(pe: ArrayLike) -> tuple[Array, Array]:
     """
     pe = np.asarray(pe, dtype=float)
     return np.ones_like(pe), 1.0 / pe
+
+
+def peclet(params: Parameters, phi: float | None = None) -> float:
+    """Pe = h f_sl / D_sl at phi_s = ``phi`` (default K) and p = p0, eq. (Peclet).
+
+    Through the closure of ``params`` (:func:`granmix.closures.make_closure`), so it holds for
+    every closure; for ``trewhela2021`` it is B rho_* g h/(A p0) [(R_d-1) + E (1-phi)(R_d-1)^2].
+    """
+    from .closures import make_closure
+
+    closure = make_closure(params)
+    if phi is None:
+        return closure.Pe
+    return float(closure.kappa(np.array([float(phi)]))[0])
+
+
+def peclet_max(params: Parameters) -> float:
+    """Largest local Pe(phi_s, z) of eq. (Peclet)/(Pe(z)) over phi_s in [0, 1] and the layer
+    (phi_s -> 0 where the E term is largest; ``inf`` under lithostatic pressure)."""
+    from .closures import make_closure
+
+    return make_closure(params).pe_max()
+
+
+def lithostatic_pressure(params: Parameters, z_hat: ArrayLike) -> Array:
+    """p = rho_* Phi g h (1 - z_hat) [Pa]: the lithostatic pressure behind eq. (Pe(z)).
+
+    At z_hat = K it is the pressure at which eq. (delta_m_Pe_eff) evaluates the layer, so
+    delta_m_lithostatic / delta_m_theory = p(K)/p0 for the uncapped eqs.
+    """
+    z = np.asarray(z_hat, dtype=float)
+    return params.rho_grain * params.phi_solid * params.g * params.layer_height * (1.0 - z)
+
+
+def tau_seg_scaling(pe: ArrayLike) -> Array:
+    """tau_seg ~ Pe^-1 in diffusive time h^2/D: Section 5's segregation time over a unit height,
+    from eq. (nl_phi_nu-2) (the segregation flux carries the factor Pe). Unit prefactor: the paper
+    gives the scaling only; in t_hat = Pe t_D units it is tau_seg_hat ~ const."""
+    return 1.0 / np.asarray(pe, dtype=float)

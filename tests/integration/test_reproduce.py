@@ -5,8 +5,19 @@ import csv
 import numpy as np
 import pytest
 
-from granmix import Parameters, open_dataset, simulate
-from granmix.report import evaluate_claims
+from granmix import Parameters, open_dataset, simulate, theory
+from granmix.diagnostics import power_law_fit
+from granmix.report import (
+    CLAIMS,
+    HIGH_PE_WINDOWS,
+    LOW_PE_WINDOWS,
+    claim_lithostatic_converges,
+    claim_pe_range,
+    claim_tau_m_low_pe_stable,
+    claim_tau_m_scaling,
+    claim_tau_seg_scaling,
+    evaluate_claims,
+)
 from granmix.study.jobs import reproduce
 from granmix.study.paper import PAPER_SIZE_RATIOS
 
@@ -25,6 +36,7 @@ CLAIM_KEYS = {
     "tau_m_scaling",
     "tau_m_low_pe_stable",
     "tau_m_low_pe_unstable",
+    "tau_seg_scaling",
 }
 
 
@@ -68,6 +80,9 @@ def test_study_structure_and_units(study):
         "tau_m",
         "tau_m_hat",
         "tau_m_diff",
+        "tau_seg",
+        "tau_seg_hat",
+        "tau_seg_diff",
         "t_steady",
     ):
         assert study[name].dims == ("ic", "size_ratio"), name
@@ -95,6 +110,8 @@ def test_study_values_match_independent_runs(study, ic, r):
     run = simulate(Parameters(size_ratio=r), ic=ic, nz=250)
     x = study.sel(ic=ic, size_ratio=r)
     for name in ("Pe", "S_inf", "delta_m", "tau_m", "tau_m_hat", "tau_m_diff", "S_inf_exact"):
+        assert float(x[name]) == pytest.approx(getattr(run, name), rel=1e-10), name
+    for name in ("tau_seg", "tau_seg_hat", "tau_seg_diff"):
         assert float(x[name]) == pytest.approx(getattr(run, name), rel=1e-10), name
     np.testing.assert_allclose(x["phi_s_final"].values, run.phi_final, atol=1e-13)
     # the common-grid S(t_hat) is the run's S at the same t_hat
@@ -139,6 +156,9 @@ def test_summary_csv(job):
         "tau_m",
         "tau_m_hat",
         "tau_m_diff",
+        "tau_seg",
+        "tau_seg_hat",
+        "tau_seg_diff",
         "t_steady",
         "case_id",
     ):
@@ -151,7 +171,11 @@ def test_report_has_every_claim_with_a_verdict(job, study):
     assert {c.key for c in claims} == CLAIM_KEYS
     text = (job.out / "report.md").read_text()
     rows = [line for line in text.splitlines() if line.startswith("| ") and "**" in line]
-    assert len(rows) == len(CLAIM_KEYS)
+    assert len(rows) == len(CLAIM_KEYS) == len(CLAIMS)
+    assert "| # | claim (paper) | paper's value | model here | verdict | reason |" in text
+    for row, c in zip(rows, claims, strict=True):  # in the order of CLAIMS
+        assert row.replace("\\|", "|").split(" | ")[1] == c.paper
+        assert f"**{c.verdict}**" in row and c.paper_value
     for c in claims:
         assert c.verdict in ("reproduced", "partly", "not reproduced")
         assert c.reason
@@ -174,3 +198,75 @@ def test_claim_values_are_the_models(study):
 def test_rerun_computes_nothing(job):
     again = reproduce(job.out, workers=2, progress=False, figures=False)
     assert {o.status for o in again.sweep.outcomes} == {"cached"}
+
+
+def test_pe_range_compares_the_spans(study):
+    # the study spans 0.854 ... 160.5: every Pe lies inside 0.8 ... 200, but the upper end is 20 %
+    # short of the stated one, so the span is not the paper's
+    real = claim_pe_range(study)
+    assert real.verdict == "partly" and "upper end 200" in real.reason
+    lo, hi = np.nanmin(study["Pe"].values), np.nanmax(study["Pe"].values)
+    span = study.copy(deep=True)
+    span["Pe"][:] = 0.8 + (study["Pe"] - lo) * (200.0 - 0.8) / (hi - lo)  # exactly 0.8 ... 200
+    assert claim_pe_range(span).verdict == "reproduced"
+    wide = study.copy(deep=True)
+    wide["Pe"][:] = 2.0 * study["Pe"]  # up to 321: beyond the stated range
+    assert claim_pe_range(wide).verdict == "not reproduced"
+
+
+def test_lithostatic_convergence_verdict_is_computed(study):
+    assert claim_lithostatic_converges(study).verdict == "partly"  # absolute gap only
+    rd = study["size_ratio"].values
+    conv = study.copy(deep=True)
+    theory_d = conv["delta_m_theory"].sel(ic="stable").values
+    lith = conv["delta_m_lithostatic_estimate"]
+    lith.loc[{"ic": "stable", "size_ratio": rd[rd >= 3]}] = theory_d[rd >= 3]
+    assert claim_lithostatic_converges(conv).verdict == "reproduced"
+    apart = study.copy(deep=True)
+    apart["delta_m_lithostatic_estimate"].loc[{"ic": "stable"}] = theory_d + 0.1
+    assert claim_lithostatic_converges(apart).verdict == "not reproduced"
+
+
+def _by_count(ok: list[bool]) -> str:
+    return "reproduced" if all(ok) else "partly" if any(ok) else "not reproduced"
+
+
+def test_tau_m_exponents_are_judged_over_several_windows(study):
+    pe = study["Pe"].sel(ic="stable").values
+    tau = study["tau_m_diff"].sel(ic="stable").values
+    low = claim_tau_m_low_pe_stable(study)
+    # independently: the low-Pe exponent of the stable start in every window
+    fits = [power_law_fit(pe, tau, 0.0, w * theory.PE_CRITICAL) for w in LOW_PE_WINDOWS]
+    flat = [abs(f[0]) <= 0.2 for f in fits]
+    assert low.verdict == _by_count(flat)
+    assert low.verdict == "partly"  # |a| <= 0.2 up to Pe < 3 Pe_c, not up to 4 Pe_c
+    for f in fits:
+        assert f"{f[0]:+.2f}" in low.model
+    # a stable tau_m exactly flat at low Pe passes in every window
+    fake = study.copy(deep=True)
+    fake["tau_m_diff"].loc[{"ic": "stable"}] = np.where(pe < 5 * theory.PE_CRITICAL, 0.3, tau)
+    assert claim_tau_m_low_pe_stable(fake).verdict == "reproduced"
+    # the high-Pe exponent: an exact Pe^-0.6 for both starts passes every window
+    assert claim_tau_m_scaling(study).verdict == "partly"  # the unstable start is ~ -0.8
+    fake["tau_m_diff"][:] = 0.5 * study["Pe"] ** -0.6
+    assert claim_tau_m_scaling(fake).verdict == "reproduced"
+
+
+def test_tau_seg_row_reports_the_fitted_exponent(study):
+    c = claim_tau_seg_scaling(study)
+    pe = study["Pe"].sel(ic="unstable").values
+    tau = study["tau_seg_diff"].sel(ic="unstable").values
+    for w in HIGH_PE_WINDOWS:
+        a = power_law_fit(pe, tau, w * theory.PE_CRITICAL)[0]
+        assert f"{a:+.2f}" in c.model
+    fits = [power_law_fit(pe, tau, w * theory.PE_CRITICAL)[0] for w in HIGH_PE_WINDOWS]
+    assert c.verdict == _by_count([abs(a + 1) <= 0.1 for a in fits])
+    fake = study.copy(deep=True)
+    fake["tau_seg_diff"][:] = 0.7 / study["Pe"]  # Section 5's scaling exactly
+    assert claim_tau_seg_scaling(fake).verdict == "reproduced"
+    # and it lies between tau_m and t_steady in every unstable run
+    x = study.sel(ic="unstable")
+    has = np.isfinite(x["tau_seg"].values)
+    assert has.sum() == 22
+    end = x["tau_m"].values[has] + x["tau_seg"].values[has]
+    assert np.all(x["tau_m"].values[has] < end) and np.all(end < x["t_steady"].values[has])

@@ -270,3 +270,20 @@ def test_tau_seg_row_reports_the_fitted_exponent(study):
     assert has.sum() == 22
     end = x["tau_m"].values[has] + x["tau_seg"].values[has]
     assert np.all(x["tau_m"].values[has] < end) and np.all(end < x["t_steady"].values[has])
+
+
+def test_fig5_has_the_tau_seg_panel(study):
+    import matplotlib.pyplot as plt
+
+    from granmix.figures.paper import _fig5
+
+    fig = _fig5(study)
+    panels = [ax for ax in fig.axes if "segregation time" in ax.get_ylabel()]
+    assert len(panels) == 1
+    (ax,) = panels
+    x = study.sel(ic="unstable")
+    plotted = {line.get_label(): line for line in ax.get_lines()}
+    hat = next(v for k, v in plotted.items() if "units of $h/f_{sl}$" in k)
+    np.testing.assert_array_equal(hat.get_ydata(), x["tau_seg_hat"].values)
+    assert any("Pe^{-1}" in k for k in plotted)  # Section 5's slope
+    plt.close(fig)

@@ -1,7 +1,8 @@
 """The paper's Figures 2-5, drawn from a study dataset (see :mod:`granmix.study.cases`).
 
 No physics is computed here: every curve comes from the dataset, except closed-form theory
-curves evaluated through :mod:`granmix.theory` and a least-squares power-law fit (Fig. 5).
+curves evaluated through :mod:`granmix.theory` and least-squares power-law fits
+(:func:`granmix.diagnostics.power_law_fit`, Fig. 5).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from granmix import theory  # noqa: E402
+from granmix.diagnostics import power_law_fit  # noqa: E402
 
 __all__ = ["make_figures"]
 
@@ -64,10 +66,13 @@ def _rd_mappable(study: xr.Dataset) -> cm.ScalarMappable:
     return cm.ScalarMappable(colors.Normalize(float(rd.min()), float(rd.max())), cmap=RD_CMAP)
 
 
-def _curves_by_rd(ax: Axes, study: xr.Dataset, var: str, ic: str, tau: str | None) -> None:
+def _curves_by_rd(
+    ax: Axes, study: xr.Dataset, var: str, ic: str, tau: str | None, after: str | None = None
+) -> None:
     """Time series ``var`` (S or M) of every run of start ``ic`` on a log t_hat axis.
 
-    With ``tau`` (a variable on (ic, size_ratio)), a marker is put at (tau, var(tau)) per run.
+    With ``tau`` (a variable on (ic, size_ratio)), a marker is put at (tau, var(tau)) per run;
+    with ``after`` too (a duration), a square at tau + after (the end of tau_seg).
     """
     sm = _rd_mappable(study)
     t = study["t_hat"].values
@@ -83,6 +88,10 @@ def _curves_by_rd(ax: Axes, study: xr.Dataset, var: str, ic: str, tau: str | Non
         if np.isfinite(tm) and tm > 0:
             ym = np.interp(np.log(tm), np.log(t[keep]), y)
             ax.plot(tm, ym, "o", ms=5, mfc=c, mec="k", mew=0.5, zorder=3)
+            te = tm + float(sub[after].sel(size_ratio=rd)) if after and after in sub else np.nan
+            if np.isfinite(te):
+                ye = np.interp(np.log(te), np.log(t[keep]), y)
+                ax.plot(te, ye, "s", ms=4, mfc=c, mec="k", mew=0.5, zorder=3)
     ax.set_xscale("log")
     ax.set_xlim(t[keep][0], t[-1])
     ax.set_ylim(-0.02, 1.05)
@@ -260,11 +269,8 @@ def _fig4(study: xr.Dataset) -> Figure:
 
 def _power_fit(x: np.ndarray, y: np.ndarray, xmin: float) -> tuple[float, float] | None:
     """Least-squares fit log y = a log x + b over finite x > xmin; returns (a, b) or None."""
-    ok = np.isfinite(x) & np.isfinite(y) & (x > xmin) & (y > 0)
-    if ok.sum() < 2:
-        return None
-    a, b = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
-    return float(a), float(b)
+    fit = power_law_fit(x, y, xmin, min_points=2)
+    return None if fit is None else fit[:2]
 
 
 def _decades(ax: Axes, y: np.ndarray) -> None:
@@ -275,14 +281,20 @@ def _decades(ax: Axes, y: np.ndarray) -> None:
     ax.yaxis.set_minor_formatter(ticker.NullFormatter())
 
 
-def _tau_panel(ax: Axes, sub: xr.Dataset, pe_c: float) -> None:
-    """tau_m against Pe in both time units, each with its power-law fit over Pe > Pe_c."""
+TAU_NAMES = {"tau_m": ("m", "time to maximum mixing"), "tau_seg": ("{seg}", "segregation time")}
+
+
+def _tau_panel(ax: Axes, sub: xr.Dataset, pe_c: float, name: str = "tau_m") -> bool:
+    """``name`` (tau_m or tau_seg) against Pe in both time units, each with its power-law fit
+    over Pe > Pe_c; False (and a note) when there is nothing to draw."""
     pe = sub["Pe"].values
-    if not (np.isfinite(pe) & (pe > 0) & np.isfinite(sub["tau_m_hat"].values)).any():
+    hat, diff = f"{name}_hat", f"{name}_diff"
+    if hat not in sub or not (np.isfinite(pe) & (pe > 0) & np.isfinite(sub[hat].values)).any():
         _note(ax, "no runs for this start")
-        return
-    series = [("tau_m_hat", "o", "tab:blue", r"$\hat\tau_m$, units of $h/f_{sl}$"),
-              ("tau_m_diff", "s", "tab:red", r"$\tau_m D/h^2$, units of $h^2/D$")]  # fmt: skip
+        return False
+    sym, what = TAU_NAMES[name]
+    series = [(hat, "o", "tab:blue", rf"$\hat\tau_{sym}$, units of $h/f_{{sl}}$"),
+              (diff, "s", "tab:red", rf"$\tau_{sym} D/h^2$, units of $h^2/D$")]  # fmt: skip
     for var, mk, col, label in series:
         tau = sub[var].values
         ax.plot(pe, tau, mk, mfc="none", mec=col, ms=5, ls="none", label=label)
@@ -293,25 +305,51 @@ def _tau_panel(ax: Axes, sub: xr.Dataset, pe_c: float) -> None:
             ax.plot(pe_f, np.exp(fit[1]) * pe_f ** fit[0], "-", color=col, lw=1.3, label=fit_label)
     ax.axvline(pe_c, color="k", ls="--", lw=1.0, label=f"$Pe_c$ = {pe_c:.3f}")
     ax.set(xscale="log", yscale="log", xlabel=PE_LABEL + ", log scale")
-    ax.set_ylabel(r"time to maximum mixing $\tau_m$ (nondim.), log scale")
-    _decades(ax, np.concatenate([sub["tau_m_hat"].values, sub["tau_m_diff"].values]))
+    ax.set_ylabel(rf"{what} $\tau_{sym}$ (nondim.), log scale")
+    _decades(ax, np.concatenate([sub[hat].values, sub[diff].values]))
+    return True
+
+
+def _tau_seg_panel(ax: Axes, study: xr.Dataset, pe_c: float) -> None:
+    """tau_seg of the unstable start against Pe (as :func:`_tau_panel`), with the slope of
+    Section 5's tau_seg ~ Pe^-1 (:func:`granmix.theory.tau_seg_scaling`) through the first run
+    above Pe_c."""
+    sub = study.sel(ic="unstable")
+    if not _tau_panel(ax, sub, pe_c, "tau_seg"):
+        return
+    pe, ref = sub["Pe"].values, sub["tau_seg_diff"].values
+    ok = np.isfinite(ref) & (pe > pe_c)
+    if ok.any():
+        k = int(np.flatnonzero(ok)[0])
+        pe_f = np.geomspace(pe[k], np.nanmax(pe), 50)
+        guide = ref[k] * theory.tau_seg_scaling(pe_f) / theory.tau_seg_scaling(pe[k])
+        label = r"Section 5: $\propto Pe^{-1}$ ($h^2/D$)"
+        ax.plot(pe_f, guide, ":", color="k", lw=1.3, label=label)
+    ax.set_title("unstable start: from maximum mixing to 99 % of $S_\\infty - S_{min}$\n"
+                 r"(stable start: $\tau_{seg} = \tau_m$, panel C)", fontsize=10)  # fmt: skip
     ax.legend(fontsize=8, loc="lower left")
 
 
 def _fig5(study: xr.Dataset) -> Figure:
-    """Fig. 5: M(t_hat) with tau_m markers (A, B); tau_m against Pe in both time units (C, D)."""
-    fig = plt.figure(figsize=(14, 8), constrained_layout=True)
-    gs = fig.add_gridspec(2, 3, width_ratios=[1.0, 0.035, 1.0])
+    """Fig. 5: M(t_hat) with tau_m markers (A, B; squares at tau_m + tau_seg in B); tau_m
+    against Pe in both time units (C, D); tau_seg against Pe, unstable start (E)."""
+    fig = plt.figure(figsize=(19, 8), constrained_layout=True)
+    gs = fig.add_gridspec(2, 4, width_ratios=[1.0, 0.035, 1.0, 1.0])
     pe_c = float(study.attrs.get("Pe_c", theory.PE_CRITICAL))
     for row, ic in enumerate(("stable", "unstable")):
         ax = fig.add_subplot(gs[row, 0])
-        _curves_by_rd(ax, study, "M", ic, "tau_m_hat")
+        after = "tau_seg_hat" if ic == "unstable" else None
+        _curves_by_rd(ax, study, "M", ic, "tau_m_hat", after)
         ax.set_ylabel(M_LABEL)
         _letter(ax, "AB"[row])
         ax = fig.add_subplot(gs[row, 2])
-        _tau_panel(ax, study.sel(ic=ic), pe_c)
+        if _tau_panel(ax, study.sel(ic=ic), pe_c):
+            ax.legend(fontsize=8, loc="lower left")
         ax.set_title(IC_NAMES[ic], fontsize=10)
         _letter(ax, "CD"[row])
+    ax = fig.add_subplot(gs[:, 3])
+    _tau_seg_panel(ax, study, pe_c)
+    _letter(ax, "E")
     fig.colorbar(_rd_mappable(study), cax=fig.add_subplot(gs[:, 1]), label=RD_LABEL)
     return fig
 

@@ -4,8 +4,8 @@
 Only *inputs* are stored; derived quantities (layer height, shear rate, small-grain diameter) are
 properties, so a parameter set can never be internally inconsistent.
 
-Field names are the canonical names used by the CLI (``--param NAME=VALUE``), TOML config files
-and the attributes of every output file.
+Field names are the canonical names used by :meth:`Parameters.from_mapping` (and so by the command
+line's NAME=VALUE parameters), TOML config files and the attributes of every output file.
 """
 
 from __future__ import annotations
@@ -208,7 +208,7 @@ class Parameters:
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], base: Parameters | None = None) -> Parameters:
-        """Build from a mapping of canonical names (config file, CLI ``--param``).
+        """Build from a mapping of canonical names (a config file, or NAME=VALUE pairs).
 
         Unknown names are rejected with the list of accepted names. String values are converted
         to numbers for the numeric fields, so ``{"p0": "500"}`` works.

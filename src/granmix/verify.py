@@ -26,16 +26,15 @@ f. **models beyond the paper**: every closure x pressure model (uniform, overbur
    lithostatic) against its exact separable steady state (:mod:`granmix.exact.steady`) on two grids,
    measured order >= 1.8, with mass and bounds as in d, e.
 
-Run it as ``python -m granmix.verify`` (``--quick`` for the cheaper set); the exit code is 0 when
-every check passed and 1 otherwise.  The full set takes a few seconds once numba's compile cache
-is warm.
+:func:`run_checks` (``quick=True`` for the cheaper set) returns the checks, :func:`format_table`
+prints them and :func:`main_exit_code` is 0 when every check passed and 1 otherwise; the command
+line ``granmix verify`` (in :mod:`granmix.cli`) is these three.  The full set takes a few seconds
+once numba's compile cache is warm.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -62,7 +61,6 @@ __all__ = [
     "check_steady_state",
     "exact_cell_averages",
     "format_table",
-    "main",
     "main_exit_code",
     "measured_order",
     "run_checks",
@@ -567,28 +565,3 @@ def format_table(checks: Sequence[Check]) -> str:
 def main_exit_code(checks: Sequence[Check]) -> int:
     """0 when every check passed (and there is at least one), 1 otherwise."""
     return 0 if checks and all(c.passed for c in checks) else 1
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Command-line entry: print the table, return the exit code.
-
-    Parameters
-    ----------
-    argv
-        Arguments (default ``sys.argv[1:]``); ``--quick`` for the cheaper set.
-
-    Returns
-    -------
-    int
-        :func:`main_exit_code` of the checks.
-    """
-    parser = argparse.ArgumentParser(prog="granmix verify", description=__doc__.split("\n")[0])
-    parser.add_argument("--quick", action="store_true", help="fewer grids (a few seconds)")
-    args = parser.parse_args(argv)
-    checks = run_checks(quick=args.quick)
-    print(format_table(checks))
-    return main_exit_code(checks)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -19,7 +19,6 @@ from granmix.verify import (
     check_steady_state,
     exact_cell_averages,
     format_table,
-    main,
     main_exit_code,
     measured_order,
     run_checks,
@@ -217,11 +216,24 @@ def test_wrong_references_are_flagged():
     assert main_exit_code(checks) == 1
 
 
-def test_main_entry(capsys, monkeypatch):
+def test_cli_entry(capsys, monkeypatch):
+    # `granmix verify` (the click CLI, the one command line) prints the table and exits with
+    # main_exit_code of the checks; --quick reaches run_checks
     import granmix.verify as v
+    from granmix.cli import main
 
-    monkeypatch.setattr(v, "run_checks", lambda quick: [Check("z", "q", 0.0, "r", quick, 0.0)])
-    assert main(["--quick"]) == 0
-    assert "PASS" in capsys.readouterr().out
-    assert main([]) == 1
-    assert "FAIL" in capsys.readouterr().out
+    seen = []
+
+    def fake(quick):
+        seen.append(quick)
+        return [Check("z", "q", 0.0, "r", quick, 0.0)]
+
+    monkeypatch.setattr(v, "run_checks", fake)
+    with pytest.raises(SystemExit) as exc:
+        main(["verify", "--quick"])
+    assert exc.value.code == 0 and "PASS" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exc:
+        main(["verify"])
+    assert exc.value.code == 1 and "FAIL" in capsys.readouterr().out
+    assert seen == [True, False]
+    assert not hasattr(v, "main")  # no second command line in the library

@@ -359,7 +359,7 @@ def claim_tau_m_scaling(study: xr.Dataset) -> Claim:
     ok = {ic: sum(abs(a + 0.6) <= 0.05 for _, a, _ in f) for ic, f in fits.items()}
     n = sum(len(f) for f in fits.values())
     summary = " and ".join(
-        f"{ic} start in {ok[ic]} of {len(fits[ic])} windows" for ic in ("stable", "unstable")
+        f"the {ic} start in {ok[ic]} of {len(fits[ic])} windows" for ic in ("stable", "unstable")
     )
     return Claim(
         "tau_m_scaling",
@@ -369,7 +369,7 @@ def claim_tau_m_scaling(study: xr.Dataset) -> Claim:
         f"{_windows_text(fits['unstable'], True)} (in t_hat units each is larger by 1)",
         _count_verdict(sum(ok.values()), n),
         "criterion |a + 0.6| <= 0.05 in the diffusive time h^2/D of Section 5 (t_hat = Pe t_D, "
-        f"so in t_hat units the exponent is larger by exactly 1); it holds for the {summary}.",
+        f"so in t_hat units the exponent is larger by exactly 1); it holds for {summary}.",
     )
 
 

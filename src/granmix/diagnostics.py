@@ -8,6 +8,8 @@ and on a saved dataset.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq, minimize_scalar
@@ -225,7 +227,7 @@ class _DenseS:
         self.t, self.S, self.dS = (np.asarray(x, dtype=float) for x in (t, S, dS_dt))
         self.dd = None if d2S_dt2 is None else np.asarray(d2S_dt2, dtype=float)
 
-    def piece(self, lo: int):
+    def piece(self, lo: int) -> Callable[[ArrayLike], Array]:
         """The interpolant on [t[lo], t[lo + 1]]."""
         t, S, dS, dd = self.t, self.S, self.dS, self.dd
         if dd is None:

@@ -15,6 +15,7 @@ import click
 import numpy as np
 
 from . import theory
+from ._signals import Terminated, handle_sigterm
 from ._version import __version__
 from .closures import make_closure
 from .exact.steady import exact_steady_state
@@ -355,6 +356,7 @@ def verify(quick: bool) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Entry point: run the CLI with one-line errors and no tracebacks for bad input."""
     np.seterr(all="ignore")
+    restore = handle_sigterm()
     try:
         rc = cli.main(args=argv, prog_name="granmix", standalone_mode=False)
     except click.exceptions.Exit as exc:
@@ -362,6 +364,9 @@ def main(argv: list[str] | None = None) -> None:
     except click.exceptions.Abort:
         click.echo("granmix: aborted", err=True)
         sys.exit(130)
+    except Terminated:
+        click.echo("granmix: terminated", err=True)
+        sys.exit(143)  # 128 + SIGTERM, as a shell reports it
     except click.UsageError as exc:
         msg = " ".join(exc.format_message().split())
         click.echo(f"granmix: error: {msg}", err=True)
@@ -372,6 +377,8 @@ def main(argv: list[str] | None = None) -> None:
     except NotImplementedError as exc:
         click.echo(f"granmix: error: {exc}", err=True)
         sys.exit(2)
+    finally:
+        restore()
     sys.exit(rc if isinstance(rc, int) else 0)
 
 

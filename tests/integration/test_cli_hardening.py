@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 
 import pytest
 
@@ -91,3 +92,30 @@ def test_results_folder_that_cannot_be_written_refused(command, tmp_path, capsys
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["afile"] + (["s.toml"] if command == "sweep" else [])
     )
+
+
+def test_sigterm_stops_reproduce_cleanly(tmp_path):
+    # a SIGTERM mid-study: one line, exit 143, no temporary file left, and it really stops
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "res"
+    cmd = [sys.executable, "-m", "granmix.cli", "reproduce", "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "1", "--no-figures", "--quiet"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / "runs").glob("*.nc"))) < 5:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("granmix reproduce did not stop within 60 s of SIGTERM")
+    assert proc.returncode == 143
+    assert err.strip().splitlines()[-1] == "granmix: terminated"
+    assert not list(out.rglob(".*.tmp"))

@@ -17,6 +17,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from .._signals import deferred_termination
+
 __all__ = ["atomic_path", "write_text_atomic", "write_json_atomic", "TEMP_GLOB"]
 
 #: Pattern of the temporary files (a sweep removes the ones an interrupted run left behind).
@@ -47,14 +49,15 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             fh.write(text)
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _create_temp(path)
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with deferred_termination():  # a SIGTERM waits until the file is written or removed
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _create_temp(path)
+        try:
+            yield tmp
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:

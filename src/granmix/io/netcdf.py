@@ -14,6 +14,7 @@ from pathlib import Path
 
 import xarray as xr
 
+from .._signals import deferred_termination
 from ..runs.dataset import run_to_dataset
 from ..variables import SCALAR_VARIABLES
 from .atomic import atomic_path
@@ -48,7 +49,7 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
 
 def open_dataset(path: str | os.PathLike) -> xr.Dataset:
     """Read a granmix NetCDF file (loaded into memory, file closed)."""
-    with _local_io(), xr.open_dataset(path, engine="netcdf4") as ds:
+    with deferred_termination(), _local_io(), xr.open_dataset(path, engine="netcdf4") as ds:
         return ds.load()
 
 

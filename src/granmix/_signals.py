@@ -17,18 +17,27 @@ import contextlib
 import signal
 from collections.abc import Callable, Iterator
 
-__all__ = ["Terminated", "deferred_termination", "handle_sigterm"]
+__all__ = ["Terminated", "deferred_termination", "handle_sigterm", "received"]
 
 _depth = 0
 _pending = False
+_received = False
 
 
 class Terminated(BaseException):
     """The process received SIGTERM."""
 
 
+def received() -> bool:
+    """Whether SIGTERM has arrived. Compiled code (numba) turns an exception raised by the
+    handler during its call into a SystemError; a guard that catches Exception asks this to tell
+    a termination from a failure."""
+    return _received
+
+
 def _on_sigterm(signum: int, frame: object) -> None:
-    global _pending
+    global _pending, _received
+    _received = True
     if _depth:
         _pending = True
     else:

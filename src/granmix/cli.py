@@ -15,7 +15,7 @@ import click
 import numpy as np
 
 from . import theory
-from ._signals import Terminated, handle_sigterm
+from ._signals import Terminated, handle_sigterm, received
 from ._version import __version__
 from .closures import make_closure
 from .exact.steady import exact_steady_state
@@ -377,6 +377,11 @@ def main(argv: list[str] | None = None) -> None:
     except NotImplementedError as exc:
         click.echo(f"granmix: error: {exc}", err=True)
         sys.exit(2)
+    except Exception:
+        if not received():
+            raise
+        click.echo("granmix: terminated", err=True)  # SIGTERM inside compiled code
+        sys.exit(143)
     finally:
         restore()
     sys.exit(rc if isinstance(rc, int) else 0)

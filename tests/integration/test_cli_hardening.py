@@ -119,3 +119,140 @@ def test_sigterm_stops_reproduce_cleanly(tmp_path):
     assert proc.returncode == 143
     assert err.strip().splitlines()[-1] == "granmix: terminated"
     assert not list(out.rglob(".*.tmp"))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "res"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "granmix.cli", "reproduce", "--out", str(out), "--workers", "2"]
+        + ["--no-figures", "--quiet"],
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / "runs").glob("*.nc"))) < 3:
+        time.sleep(0.05)
+    children = subprocess.run(
+        ["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True
+    ).stdout.split()
+    assert children, "the pool had no workers"
+    proc.kill()  # SIGKILL of the main process alone, as an out-of-memory kill does
+    proc.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(int(c)) for c in children):
+        time.sleep(0.1)
+    assert not any(_alive(int(c)) for c in children)
+
+
+BAD_SWEEP_TYPES = [
+    ("[sweep]\ngrid = 3\n", "grid must be a table"),
+    ("parameters = 3\n", "parameters must be a table"),
+    ("cases = 3\n", "cases must be an array of tables"),
+    ("sweep = 3\n", "sweep must be a table"),
+    ("[sweep]\nnz = ['abc']\n", "nz='abc' must be a whole number"),
+    ("[sweep]\nnz = [250.7]\n", "nz=250.7 must be a whole number"),
+    ("[[cases]]\nnz = 250.7\n", "nz=250.7 must be a whole number"),
+    ("[sweep]\nt_end = 'abc'\n", "t_end must be a number"),
+    ("[sweep]\nt_end = -5.0\n", "t_end=-5.0 is outside"),
+    ("[sweep]\nt_end = nan\n", "t_end=nan is outside"),
+    ("[[cases]]\nt_end = inf\n", "t_end=inf is outside"),
+    ("[sweep]\nic = [3]\n", "ic=3 is not known"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD_SWEEP_TYPES)
+def test_bad_sweep_file_types_are_one_line_before_any_work(text, message, tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--config", str(cfg), "--out", str(out)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "scheduler, message",
+    [
+        ("foo", "is not 'local' or a dask scheduler address"),
+        ("http://127.0.0.1:8787", "is not 'local' or a dask scheduler address"),
+        ("tcp://127.0.0.1", "is not 'local' or a dask scheduler address"),
+        ("tcp://127.0.0.1:1", "cannot reach the scheduler"),
+    ],
+)
+def test_bad_scheduler_refused_before_anything_is_created(scheduler, message, tmp_path, capsys):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("[sweep.grid]\nsize_ratio = [1.5]\n")
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--config", str(cfg), "--out", str(out), "--scheduler", scheduler])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+
+
+def test_failed_label_names_the_parameters_that_differ():
+    from granmix import Case, Parameters
+
+    label = Case(Parameters(p0=1e5, closure="constant")).label()
+    assert "p0=100000" in label and "closure=constant" in label
+    assert "u0" not in label  # unchanged parameters stay out
+
+
+def test_second_sweep_on_a_folder_in_use_is_refused(tmp_path):
+    from granmix import ParameterError, Parameters, run_sweep
+    from granmix.io.lock import folder_lock
+
+    out = tmp_path / "busy"
+    case = __import__("granmix").Case(Parameters(size_ratio=1.5))
+    import multiprocessing as mp
+
+    ready, release = mp.Event(), mp.Event()
+
+    def hold() -> None:
+        with folder_lock(out):
+            ready.set()
+            release.wait(30)
+
+    holder = mp.get_context("fork").Process(target=hold)
+    holder.start()
+    try:
+        assert ready.wait(30)
+        with pytest.raises(ParameterError, match="in use by another granmix"):
+            run_sweep([case], out, workers=1, progress=False)
+        assert not (out / "runs").exists()  # refused before anything was written
+    finally:
+        release.set()
+        holder.join(30)
+    # once the holder is gone (and even if it had been killed), the folder is free again
+    result = run_sweep([case], out, workers=1, progress=False)
+    assert result.ok
+
+
+def test_reproduce_removes_temporary_files_a_killed_run_left(tmp_path, monkeypatch):
+    import granmix.study.jobs as jobs
+
+    out = tmp_path / "res"
+    out.mkdir()
+    stale = out / ".study.nc.deadbeef.tmp"
+    stale.write_bytes(b"half a file")
+    seen = []
+    monkeypatch.setattr(jobs, "run_sweep", lambda *a, **k: seen.append(stale.exists()) or 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        jobs.reproduce(out, progress=False)
+    assert seen == [False]

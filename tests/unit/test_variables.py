@@ -115,7 +115,7 @@ def test_old_entry_points_still_work():
 SRC = pathlib.Path(granmix.__file__).parent
 #: the layers, lowest first: a module may import only from its own layer or a lower one
 LAYERS = [
-    {"_version", "params", "profiles", "closures", "variables"},
+    {"_version", "_signals", "params", "profiles", "closures", "variables"},
     {"grid", "initial", "model"},
     {"solvers"},
     {"diagnostics", "theory", "exact"},

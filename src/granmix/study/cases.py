@@ -21,23 +21,44 @@ import concurrent.futures as cf
 import hashlib
 import itertools
 import json
+import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import xarray as xr
 
+from .._signals import Terminated, received
 from ..initial import INITIAL_CONDITIONS
 from ..io.atomic import TEMP_GLOB, write_json_atomic
+from ..io.lock import folder_lock
 from ..io.netcdf import open_dataset, variable_names, write_netcdf
 from ..params import ParameterError, Parameters
 from ..runs.dataset import run_to_dataset
 from ..solvers import Solver
 from ..variables import SCALAR_VARIABLES
 
-__all__ = ["Case", "CaseOutcome", "SweepResult", "grid_cases", "run_case", "run_sweep"]
+__all__ = [
+    "Case",
+    "CaseOutcome",
+    "SweepResult",
+    "check_scheduler",
+    "grid_cases",
+    "run_case",
+    "run_sweep",
+]
+
+
+def _real(value: Any, name: str) -> float:
+    if isinstance(value, (bool, str, bytes)):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
 
 
 @dataclass(frozen=True)
@@ -51,10 +72,23 @@ class Case:
     t_end: float | None = None  #: seconds; None = to steady state
 
     def __post_init__(self) -> None:
+        if not isinstance(self.params, Parameters):
+            raise ParameterError(f"params must be a Parameters, got {self.params!r}")
+        if not isinstance(self.solver, Solver):
+            raise ParameterError(f"solver must be a Solver, got {self.solver!r}")
         if self.t_end is not None:
-            object.__setattr__(self, "t_end", float(self.t_end))
-        object.__setattr__(self, "nz", int(self.nz))
-        if self.ic not in INITIAL_CONDITIONS:
+            t_end = _real(self.t_end, "t_end")
+            if not (math.isfinite(t_end) and t_end > 0):
+                raise ParameterError(
+                    f"t_end={self.t_end!r} is outside the accepted range (0, inf) seconds"
+                )
+            object.__setattr__(self, "t_end", t_end)
+        nz = self.nz
+        integral = isinstance(nz, float) and nz.is_integer()
+        if isinstance(nz, bool) or not (isinstance(nz, (int, np.integer)) or integral):
+            raise ParameterError(f"nz={nz!r} must be a whole number of cells")
+        object.__setattr__(self, "nz", int(nz))
+        if not isinstance(self.ic, str) or self.ic not in INITIAL_CONDITIONS:
             raise ParameterError(
                 f"ic={self.ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
             )
@@ -92,7 +126,15 @@ class Case:
         SegregationModel(self.params, Grid(self.nz))
 
     def label(self) -> str:
-        return f"R_d={self.params.size_ratio:g} {self.ic} nz={self.nz} {self.solver.method}"
+        """R_d, start, grid and method, then every parameter that differs from Table 1."""
+        defaults = Parameters().to_dict()
+        changed = [
+            f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+            for k, v in self.params.to_dict().items()
+            if k != "size_ratio" and v != defaults[k]
+        ]
+        text = f"R_d={self.params.size_ratio:g} {self.ic} nz={self.nz} {self.solver.method}"
+        return " ".join([text, *changed])
 
 
 def grid_cases(
@@ -114,7 +156,7 @@ def grid_cases(
         params = Parameters.from_mapping(dict(zip(names, values, strict=True)), base=base)
         for ic, n, m in itertools.product(ics, nz, methods):
             s = Solver(**{**solver.__dict__, "method": m})
-            case = Case(params, ic, int(n), s, t_end)
+            case = Case(params, ic, n, s, t_end)
             out.setdefault(case.id, case)
     return list(out.values())
 
@@ -139,6 +181,8 @@ def _run_case_safely(case: Case, runs: str | None = None) -> tuple[str, xr.Datas
             return "done", None, ""
         return "done", ds, ""
     except Exception as exc:  # a failed case must not stop the sweep
+        if received():  # SIGTERM, disguised by compiled code as an error: stop, not fail
+            raise Terminated from None
         return "failed", None, f"{type(exc).__name__}: {exc}"
 
 
@@ -181,6 +225,63 @@ def _is_current(path: Path) -> bool:
     return path.exists() and set(SCALAR_VARIABLES) <= variable_names(path)
 
 
+_SCHEDULER_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://")
+
+
+def check_scheduler(scheduler: str, reachable: bool = True) -> str:
+    """Refuse a scheduler that is neither ``"local"`` nor a dask address ``tcp://HOST:PORT``
+    (and, with ``reachable``, a ``tcp://`` address whose port does not accept a connection)."""
+    if not isinstance(scheduler, str):
+        raise ParameterError(f"scheduler={scheduler!r} must be 'local' or tcp://HOST:PORT")
+    if scheduler == "local":
+        return scheduler
+    scheme = next((s for s in _SCHEDULER_SCHEMES if scheduler.startswith(s)), None)
+    rest = scheduler[len(scheme) :] if scheme else ""
+    host, _, port = rest.rpartition(":")
+    if scheme is None or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ParameterError(
+            f"scheduler={scheduler!r} is not 'local' or a dask scheduler address such as "
+            "tcp://HOST:PORT"
+        )
+    if reachable:
+        _check_reachable(scheduler)
+    return scheduler
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Pool-worker initializer: end this worker when the sweep's process dies.
+
+    A SIGKILL of the main process alone (an out-of-memory kill) would otherwise leave its
+    workers running cases and writing files into a folder nobody holds. A daemon thread polls
+    the parent id; a temporary file the worker leaves is removed by the next sweep (under the
+    folder's lock).
+    """
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.25)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="granmix-parent-watch", daemon=True).start()
+
+
+def _check_reachable(scheduler: str, timeout: float = 5.0) -> None:
+    """Refuse a tcp:// scheduler whose port does not accept a connection within ``timeout``."""
+    if not scheduler.startswith("tcp://"):
+        return
+    import socket
+
+    host, _, port = scheduler[len("tcp://") :].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ParameterError(f"cannot reach the scheduler {scheduler!r}: {reason}") from None
+
+
 def _executor(workers: int, scheduler: str | None, runs: Path):
     """(submit(case) -> future, as_completed(futures), close()) for the chosen executor.
 
@@ -189,7 +290,9 @@ def _executor(workers: int, scheduler: str | None, runs: Path):
     """
     local = str(runs)
     if scheduler is None:
-        pool = cf.ProcessPoolExecutor(max_workers=workers)
+        pool = cf.ProcessPoolExecutor(
+            max_workers=workers, initializer=_exit_with_parent, initargs=(os.getpid(),)
+        )
 
         def close() -> None:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -249,8 +352,6 @@ def run_sweep(
     progress
         Show a progress bar (cases done, rate, ETA) on stderr.
     """
-    from tqdm import tqdm
-
     if workers is None:
         workers = os.cpu_count() or 1
     if workers < 1:
@@ -262,9 +363,21 @@ def run_sweep(
     # too-coarse grid is reported with the nz that the whole sweep needs
     for c in sorted(unique.values(), key=lambda c: -c.params.size_ratio):
         c.validate()
-    runs = Path(out) / "runs"
+    if scheduler is not None:
+        check_scheduler(scheduler)  # before anything is created
+    with folder_lock(out):
+        return _run_locked(list(unique.values()), Path(out) / "runs", workers, scheduler, progress)
+
+
+def _run_locked(
+    cases: list[Case], runs: Path, workers: int, scheduler: str | None, progress: bool
+) -> SweepResult:
+    """:func:`run_sweep` once the folder's lock is held (no other sweep writes here)."""
+    from tqdm import tqdm
+
+    unique = {c.id: c for c in cases}
     runs.mkdir(parents=True, exist_ok=True)
-    # temporary files of an interrupted sweep (one sweep per folder at a time)
+    # temporary files of an interrupted sweep: safe to remove, the lock says no one writes them
     for stale in runs.glob(TEMP_GLOB):
         stale.unlink(missing_ok=True)
     outcomes: dict[str, CaseOutcome] = {}

@@ -7,8 +7,11 @@ a labelled dataset, a CSV summary and, for the paper's study, the figures and th
 from __future__ import annotations
 
 import csv
+import functools
+import inspect
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,13 +20,14 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
-from ..io.atomic import atomic_path, write_text_atomic
+from ..io.atomic import TEMP_GLOB, atomic_path, write_text_atomic
 from ..io.config import RUN_KEYS, read_toml
+from ..io.lock import folder_lock
 from ..io.netcdf import write_netcdf
 from ..params import ParameterError, Parameters
 from ..report import render_report
 from ..solvers import Solver
-from ..study.cases import Case, SweepResult, grid_cases, run_sweep
+from ..study.cases import Case, SweepResult, check_scheduler, grid_cases, run_sweep
 from ..study.paper import (
     assemble_study,
     convergence_cases,
@@ -83,6 +87,26 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
                 )
 
 
+def _holding_the_folder(job: Callable[..., JobResult]) -> Callable[..., JobResult]:
+    """Run ``job`` holding its ``out`` folder's lock, after removing the temporary files that a
+    killed job left there (only this process can be writing them now)."""
+    signature = inspect.signature(job)
+
+    @functools.wraps(job)
+    def locked(*args: Any, **kwargs: Any) -> JobResult:
+        arguments = signature.bind(*args, **kwargs).arguments
+        out = Path(arguments["out"])
+        if arguments.get("scheduler") is not None:
+            check_scheduler(arguments["scheduler"])  # before the folder is created
+        with folder_lock(out):
+            for stale in out.glob(TEMP_GLOB):
+                stale.unlink(missing_ok=True)
+            return job(*args, **kwargs)
+
+    return locked
+
+
+@_holding_the_folder
 def reproduce(
     out: str | os.PathLike,
     nz: int = 250,
@@ -179,12 +203,18 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case]:
         raise ParameterError(
             f"{where}: unknown table {unknown[0]!r}; accepted: parameters, sweep, cases"
         )
+    for table, kind in (("parameters", dict), ("sweep", dict), ("cases", list)):
+        if table in raw and not isinstance(raw[table], kind):
+            shape = "a table [" + table + "]" if kind is dict else "an array of tables [[cases]]"
+            raise ParameterError(f"{where}: {table} must be {shape}, got {raw[table]!r}")
     base = Parameters.from_mapping(raw.get("parameters", {}))
     cases: list[Case] = []
     spec = raw.get("sweep")
     if spec is not None:
         spec = dict(spec)
         grid = spec.pop("grid", {})
+        if not isinstance(grid, dict):
+            raise ParameterError(f"{where}: grid must be a table [sweep.grid], got {grid!r}")
         lists = {}
         for key in ("ic", "nz", "method"):
             value = spec.pop(key, {"ic": ["stable"], "nz": [250], "method": ["EXTRAP"]}[key])
@@ -204,20 +234,21 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case]:
             lists["ic"],
             lists["nz"],
             lists["method"],
-            t_end=None if t_end is None else float(t_end),
+            t_end=t_end,
         )
-    for entry in raw.get("cases", []):
+    for number, entry in enumerate(raw.get("cases", []), 1):
+        if not isinstance(entry, dict):
+            raise ParameterError(f"{where}: [[cases]] entry {number} must be a table")
         entry = dict(entry)
         run = {k: entry.pop(k) for k in list(entry) if k in RUN_KEYS}
         params = Parameters.from_mapping(entry, base=base)
-        t_end = run.get("t_end")
         cases.append(
             Case(
                 params,
                 run.get("ic", "stable"),
-                int(run.get("nz", 250)),
+                run.get("nz", 250),
                 Solver(method=run.get("method", "EXTRAP")),
-                None if t_end is None else float(t_end),
+                run.get("t_end"),
             )
         )
     if not cases:
@@ -225,6 +256,7 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case]:
     return cases
 
 
+@_holding_the_folder
 def sweep(
     config: str | os.PathLike,
     out: str | os.PathLike,

@@ -74,6 +74,23 @@ def test_file_agrees_with_api(run_file):
     assert float(ds["t_hat"][-1]) == pytest.approx(float(ds["t_diff"][-1]) * float(ds["Pe"]))
 
 
+def test_run_with_cvode(tmp_path):
+    pytest.importorskip("sksundae")
+    out = tmp_path / "cv.nc"
+    proc = granmix(
+        "run", "--size-ratio", "2", "--ic", "unstable", "--method", "CVODE", "--out", str(out)
+    )
+    assert proc.returncode == 0, proc.stderr
+    ds = open_dataset(out)
+    assert ds.attrs["method"] == "CVODE" and ds.attrs["solver_status"] == "steady"
+    assert ds.attrs["n_steps"] > 0 and ds.attrs["n_rhs"] > ds.attrs["n_steps"]
+    assert ds.attrs["n_jac"] > 0
+    run = simulate(Parameters(size_ratio=2.0), ic="unstable")  # EXTRAP
+    assert float(ds["S_inf"]) == pytest.approx(run.S_inf, abs=2e-8)
+    assert float(ds["tau_m"]) == pytest.approx(run.tau_m, rel=3e-5)
+    assert float(ds["t"][0]) == 0.0 and ds["t"].size >= 100
+
+
 def test_config_and_param_precedence(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('size_ratio = 3.0\nic = "mixed"\nnz = 200\n[parameters]\np0 = 800.0\n')

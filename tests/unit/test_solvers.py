@@ -61,12 +61,41 @@ def test_rk45_and_bdf_agree_to_their_tolerance():
         assert np.abs(runs[m].S - runs["BDF"].S).max() < 1e-5, m
 
 
-def test_samples_are_uniform_and_bounded():
+def test_samples_hold_a_uniform_grid_and_the_transient():
+    # to steady state: t = 0, the end, a uniform grid k dt over the whole run (between n_out/2
+    # and n_out points) and, where they are finer, progress points in the early transient
     r = simulate(Parameters(size_ratio=2.0), ic="unstable")
-    dt = np.diff(r.trajectory.t[:-1])
-    assert np.allclose(dt, dt[0], rtol=1e-9)
-    assert 201 <= r.t.size <= 2 * 201 + 2
-    assert r.t[0] == 0.0
+    t = r.trajectory.t
+    assert t[0] == 0.0 and t[-1] == r.trajectory.t_steps[-1]
+    assert np.all(np.diff(t) > 0)
+    dt = t[-2] - t[-3]  # the late samples are the uniform grid's
+    grid = np.arange(0, int(t[-1] / dt * (1 + 1e-12)) + 1) * dt
+    assert 201 // 2 <= grid.size <= 201 + 1
+    k = np.searchsorted(t, grid * (1 - 1e-12))
+    np.testing.assert_allclose(t[k], grid, rtol=1e-9, atol=0)  # every grid point is a sample
+    assert 201 // 2 <= r.t.size <= 2 * 201 + 2
+    assert r.t_hat[1] < 1e-3 and np.count_nonzero(r.t_hat < 1.0) >= 60
+
+
+@pytest.mark.parametrize("method", ["EXTRAP", "BDF", "Radau", "CVODE"])
+@pytest.mark.parametrize("ic", ["unstable", "stable"])
+def test_sampled_S_resolves_the_early_transient(method, ic):
+    # Pe = 10 (constant closure): the file's S, interpolated linearly at t_hat = 0.05, against
+    # the dense output of S (Hermite on S, dS/dt at the steps, right to ~1e-5 here). With 201
+    # samples uniform in t_hat over the whole run (dt_hat ~ 0.05) this erred by 2e-3 to 1e-2.
+    from granmix.diagnostics import hermite_eval
+    from granmix.theory import peclet_prefactor
+
+    base = Parameters(E=0.0, closure="constant")
+    p = base.replace(size_ratio=1.0 + 10.0 / peclet_prefactor(base))
+    r = simulate(p, ic=ic, method=method)
+    tr, k = r.trajectory, r.model.t_hat_per_t_diff
+    dd = None if tr.d2S_steps is None else tr.d2S_steps / k**2
+    t_hat = np.array([0.01, 0.05, 0.2])
+    dense = hermite_eval(tr.t_steps * k, tr.S_steps, tr.dS_steps / k, t_hat, dd)
+    err = np.abs(np.interp(t_hat, r.t_hat, r.S) - dense)
+    assert err[1] < 2e-4, err
+    assert err.max() < 5e-4, err
 
 
 def test_t_end_gives_exact_output_grid():

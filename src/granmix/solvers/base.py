@@ -5,24 +5,92 @@ Time inside every solver is the diffusive time t_D = t D_ref / h^2.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.integrate as si
 from numpy.typing import NDArray
 
 from ..params import ParameterError
 
-__all__ = ["METHODS", "Observer", "Solver", "Trajectory"]
+__all__ = ["METHODS", "Method", "Observer", "Solver", "Trajectory"]
 
 Array = NDArray[np.float64]
 
-#: Implicit methods use the model's analytic tridiagonal Jacobian. RK45 is the paper's method.
-#: EXTRAP is granmix's compiled engine (:mod:`granmix.solvers.extrap`), not a scipy class.
-METHODS = {"EXTRAP": None, "BDF": si.BDF, "Radau": si.Radau, "RK45": si.RK45}
-_IMPLICIT = {"BDF", "Radau"}
-_FSAL = {"RK45"}
+
+@dataclass(frozen=True)
+class Method:
+    """What an integrator is: enough to dispatch it, to run its steady test and to test its order.
+
+    Parameters
+    ----------
+    name
+        The name of ``Solver(method=...)`` and ``--method``.
+    engine
+        Who steps it: ``"compiled"`` (:mod:`.extrap`), ``"scipy"`` or ``"cvode"`` (both through
+        granmix's step loop, :mod:`.scipy_loop`).
+    order
+        Order of the formula (for the variable-order BDF methods, the highest order used).
+    implicit
+        Implicit (or linearly implicit): stable on the stiff diffusive modes.
+    uses_jacobian
+        Takes the model's analytic tridiagonal Jacobian.
+    fixed_order
+        False for the variable-order methods (BDF, CVODE: orders 1 to ``order``).
+    fsal
+        Keeps f(t, y) of the step end (first-same-as-last), so no extra rhs call is needed there.
+    module, extra
+        The optional package that provides it and the pip extra that installs that package
+        (``pip install 'granmix[<extra>]'``); ``None`` for the always-installed methods.
+    """
+
+    name: str
+    engine: str
+    order: int
+    implicit: bool
+    uses_jacobian: bool
+    fixed_order: bool = True
+    fsal: bool = False
+    module: str | None = None
+    extra: str | None = None
+
+    def missing(self) -> str | None:
+        """None if the method can run here, else why not (the package and extra to install)."""
+        if self.module is None:
+            return None
+        try:
+            importlib.import_module(self.module)
+        except ImportError:
+            return (
+                f"method={self.name!r} needs the optional package {self.module!r}: "
+                f"pip install 'granmix[{self.extra}]'"
+            )
+        return None
+
+
+#: The integrators. Implicit methods use the model's analytic tridiagonal Jacobian; RK45 is the
+#: paper's method. EXTRAP is granmix's compiled engine (:mod:`granmix.solvers.extrap`); CVODE is
+#: SUNDIALS' variable-order BDF (scikit-sundae, the ``cvode`` extra), a trusted cross-check.
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("EXTRAP", "compiled", 5, implicit=True, uses_jacobian=True),
+        Method("BDF", "scipy", 5, implicit=True, uses_jacobian=True, fixed_order=False),
+        Method("Radau", "scipy", 5, implicit=True, uses_jacobian=True),
+        Method("RK45", "scipy", 5, implicit=False, uses_jacobian=False, fsal=True),
+        Method(
+            "CVODE",
+            "cvode",
+            5,
+            implicit=True,
+            uses_jacobian=True,
+            fixed_order=False,
+            module="sksundae",
+            extra="cvode",
+        ),
+    )
+}
 
 Observer = Callable[[float, Array, Array], tuple[float, ...]]
 
@@ -38,7 +106,9 @@ class Solver:
         analytic Jacobian, :mod:`.extrap`), ``"BDF"`` (scipy's variable-order implicit BDF
         with the analytic Jacobian), ``"Radau"`` (scipy, implicit, 5th order) or ``"RK45"``
         (explicit Dormand–Prince, the paper's method: stable steps only,
-        about 10^5 steps to steady state at R_d = 2, nz = 250).
+        about 10^5 steps to steady state at R_d = 2, nz = 250) or ``"CVODE"`` (SUNDIALS'
+        variable-order BDF with the analytic banded Jacobian, through scikit-sundae: the
+        optional extra ``pip install 'granmix[cvode]'``). What each one is: :data:`METHODS`.
     rtol, atol
         Local error tolerances of the adaptive step control.
     steady_tol
@@ -48,8 +118,14 @@ class Solver:
     t_max_diff
         When running to steady state, give up at this t_D (units of h^2/D_ref).
     n_out
-        Number of output samples when ``t_end`` is given; when running to steady state the
-        sample is uniformly spaced with between ``n_out`` and ``2 n_out`` points.
+        About this many output samples (states phi_s(t, z), taken from the dense output).
+        With ``t_end``: exactly ``n_out``, at t_end k/(n_out - 1), the same times for every
+        method. To steady state: t = 0, the end, a uniform grid in t with between n_out/2 and
+        n_out points and, where it is finer (the early transient), a grid uniform in
+        log10(1 + t/t_ref) + 5 |change of S| with at most n_out points (t_ref = 1e-4 of the
+        faster transport time, :class:`~granmix.solvers.dense._Sampler`): typically
+        n_out to 1.5 n_out samples, which resolve the transient on a logarithmic time axis
+        as well as the whole run on a linear one.
     """
 
     method: str = "EXTRAP"
@@ -65,6 +141,9 @@ class Solver:
             raise ParameterError(
                 f"method={self.method!r} is not known; choose one of: {', '.join(METHODS)}"
             )
+        missing = METHODS[self.method].missing()
+        if missing:
+            raise ParameterError(missing)
         for name in ("rtol", "atol", "steady_tol", "t_max_diff"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
@@ -125,4 +204,3 @@ _MESSAGES = {
     "non_finite": "non-finite phi_s at t_D={t:.6g}",
     "no_steady": "no steady state by t_D={t:.6g}; raise t_max_diff or loosen steady_tol",
 }
-

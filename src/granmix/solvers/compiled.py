@@ -9,7 +9,7 @@ import numpy as np
 from ..model import SegregationModel
 from ..params import ParameterError
 from .base import _MESSAGES, Array, Observer, Solver, Trajectory
-from .dense import hermite_states
+from .dense import T_REF_FAST, _Sampler, hermite_states
 
 
 def integrate_compiled(
@@ -52,9 +52,13 @@ def integrate_compiled(
     if status == "failed":
         t_s, y_s = t_nodes, out["y"]
     else:
-        t_s = np.linspace(0.0, t_last, solver.n_out)
-        y_s = hermite_states(t_nodes, out["y"], out["f"], t_s)
-        y_s[0], y_s[-1] = out["y"][0], out["y"][-1]
+        # sampled as in the step loop, the states from the cubic Hermite dense output
+        sampler = _Sampler(solver.n_out, t_end, T_REF_FAST * rate_scale)
+        sampler.start(out["y"][0], float(out["S"][0]))
+        sampler.add_steps(
+            t_nodes[1:], out["S"][1:], lambda t: hermite_states(t_nodes, out["y"], out["f"], t)
+        )
+        t_s, y_s = sampler.samples((t_last, out["y"][-1]))
     obs = []
     if observer is not None:
         obs = [
@@ -76,4 +80,3 @@ def integrate_compiled(
         wall_time=wall,
         d2S_steps=out["d2S"],
     )
-

@@ -43,25 +43,128 @@ def hermite_states(t_nodes: Array, y: Array, f: Array, t: Array) -> Array:
     return out
 
 
-class _Sampler:
-    """Uniformly spaced samples from per-step dense output; halves itself when it grows too big."""
+#: Weight of the change of S in the progress coordinate of the to-steady-state samples: a change
+#: of S by 0.2 counts as much as a decade of time.
+S_WEIGHT = 5.0
+#: Origin of the logarithmic part of that coordinate, in units of the faster transport time.
+T_REF_FAST = 1e-4
 
-    def __init__(self, dt: float, cap: int | None) -> None:
-        self.dt, self.cap = dt, cap
+
+class _Lattice:
+    """Samples at u_k = k du (k = 0, 1, ...) of a non-decreasing coordinate u(t) of the run.
+
+    With a ``cap`` it never holds more than 2 cap + 1 points: when the next points would make it
+    overflow, it keeps every other point (those at even k) and doubles du, as often as needed.
+    The points it holds therefore do not depend on how the run is fed to it (one step at a time
+    or all steps at once).
+    """
+
+    def __init__(self, du: float, cap: int | None) -> None:
+        self.du, self.cap = du, cap
         self.t: list[float] = []
         self.y: list[Array] = []
-        self.k_next = 0
 
-    def wants(self, t_new: float) -> bool:
-        return self.k_next * self.dt <= t_new * (1 + 1e-14)
+    def due(self, u_end: float) -> Array:
+        """The coordinates of the points in (last point, ``u_end``] (after thinning for them)."""
+        while True:
+            n_total = int(np.floor(u_end / self.du * (1 + 1e-14))) + 1
+            if self.cap is None or n_total <= 2 * self.cap + 1:
+                break
+            self.t, self.y = self.t[::2], self.y[::2]
+            self.du *= 2.0
+        return np.arange(len(self.t), n_total) * self.du
 
-    def add_step(self, t_new: float, dense: Callable[[Array], Array]) -> None:
-        while self.k_next * self.dt <= t_new * (1 + 1e-14):
-            self.t.append(self.k_next * self.dt)
-            self.y.append(dense(self.k_next * self.dt))
-            self.k_next += 1
-            if self.cap is not None and len(self.t) > 2 * self.cap:
-                self.t, self.y = self.t[::2], self.y[::2]
-                self.dt *= 2.0
-                self.k_next = len(self.t)
+    def add(self, t: Array, y: Array) -> None:
+        self.t.extend(float(v) for v in t)
+        self.y.extend(y)
 
+
+class _Sampler:
+    """Output samples of a run, taken from each step's dense output as the run goes.
+
+    With ``t_end`` (fixed horizon): n_out points t_end k/(n_out - 1) (:class:`_Lattice` in t).
+    To steady state (horizon unknown), two self-thinning lattices, both starting at t = 0:
+
+    - uniform in t, at most n_out points;
+    - uniform in the progress coordinate u = log10(1 + t/t_ref) + S_WEIGHT V(t), where V is the
+      variation of S accumulated over the steps (geometric in t beyond t_ref, denser where S
+      changes fast), at most n_out points. Between step ends, log10(1 + t/t_ref) is linear in
+      V (the record of S is at step ends only).
+
+    :meth:`samples` keeps every point of the uniform grid and the progress points where that
+    lattice is the finer one (the early transient), and ends on the final state.
+    """
+
+    def __init__(self, n_out: int, t_end: float | None, t_ref: float) -> None:
+        self.t_ref = float(t_ref)
+        if t_end is not None:
+            self.lin, self.prog = _Lattice(t_end / (n_out - 1), None), None
+        else:
+            self.lin = _Lattice(1e-6, max(1, n_out // 2))
+            self.prog = _Lattice(1e-3, max(1, n_out // 2))
+        self.t_last = 0.0
+        self.S_last = float("nan")
+        self.V = 0.0  # variation of S up to t_last
+
+    def start(self, y0: Array, S0: float) -> None:
+        """The initial state (t = 0: the first point of each lattice)."""
+        self.S_last = float(S0)
+        for lat in (self.lin, self.prog):
+            if lat is not None:
+                lat.add(np.zeros(1), y0[None, :].copy())
+
+    def _log(self, t: Array) -> Array:
+        return np.log10(1.0 + np.asarray(t) / self.t_ref)
+
+    def add_steps(self, t: Array, S: Array, dense: Callable[[Array], Array]) -> None:
+        """Step ends ``t`` (increasing, after the last one added) with S there; ``dense(times)``
+        gives the states at times in (t_last, t[-1]], shape (len(times), nz)."""
+        t = np.concatenate([[self.t_last], np.asarray(t, dtype=float)])
+        times = [self.lin.due(float(t[-1]))]
+        if self.prog is not None:
+            S = np.concatenate([[self.S_last], np.asarray(S, dtype=float)])
+            w = self._log(t)
+            u = w + S_WEIGHT * (self.V + np.concatenate([[0.0], np.cumsum(np.abs(np.diff(S)))]))
+            u_new = self.prog.due(float(u[-1]))
+            j = np.clip(np.searchsorted(u, u_new, side="left") - 1, 0, u.size - 2)
+            frac = np.clip((u_new - u[j]) / (u[j + 1] - u[j]), 0.0, 1.0)  # u strictly increases
+            w_new = w[j] + frac * (w[j + 1] - w[j])
+            t_prog = np.minimum(self.t_ref * (10.0**w_new - 1.0), t[-1])
+            times.append(np.maximum(t_prog, t[j]))
+            self.V = (float(u[-1]) - float(w[-1])) / S_WEIGHT
+            self.S_last = float(S[-1])
+        self.t_last = float(t[-1])
+        sizes = [a.size for a in times]
+        if sum(sizes):
+            states = dense(np.concatenate(times))
+            self.lin.add(times[0], states[: sizes[0]])
+            if self.prog is not None:
+                self.prog.add(times[1], states[sizes[0] :])
+
+    def samples(self, final: tuple[float, Array] | None) -> tuple[Array, Array]:
+        """Sample times and states from t = 0, ending on the ``final`` (t, state) if given (a
+        failed run has none it can trust)."""
+        t, y = np.asarray(self.lin.t), list(self.lin.y)
+        if self.prog is not None and len(self.prog.t) > 1:
+            tp = np.asarray(self.prog.t)
+            gaps = np.diff(tp)
+            gap = np.minimum(np.r_[gaps, np.inf], np.r_[np.inf, gaps])
+            # progress points where they are finer than the uniform grid, and not within a
+            # quarter of their own spacing of a uniform point
+            k = np.clip(np.searchsorted(t, tp), 1, t.size - 1) if t.size > 1 else None
+            near = (
+                np.minimum(np.abs(tp - t[k - 1]), np.abs(tp - t[k]))
+                if k is not None
+                else np.abs(tp - t[0])
+            )
+            keep = np.flatnonzero((gap < 0.5 * self.lin.du) & (near > 0.25 * gap))
+            t = np.concatenate([t, tp[keep]])
+            y += [self.prog.y[i] for i in keep]
+        order = np.argsort(t, kind="stable")
+        t, y = t[order], [y[i] for i in order]
+        if final is None:
+            return t, np.asarray(y)
+        t_final, y_final = final
+        if t.size > 1 and t[-1] >= t_final * (1 - 1e-12):  # the last sample is the final state
+            t, y = t[:-1], y[:-1]
+        return np.append(t, t_final), np.asarray(y + [np.asarray(y_final, dtype=float)])

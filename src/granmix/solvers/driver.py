@@ -1,5 +1,4 @@
-"""Integrate a model: :func:`integrate` hands the work to the compiled engine or the scipy loop.
-"""
+"""Integrate a model: :func:`integrate` hands the work to the compiled engine or the scipy loop."""
 
 from __future__ import annotations
 
@@ -7,7 +6,7 @@ import numpy as np
 
 from ..model import SegregationModel
 from ..params import ParameterError
-from .base import Array, Observer, Solver, Trajectory
+from .base import METHODS, Array, Observer, Solver, Trajectory
 from .compiled import integrate_compiled
 from .scipy_loop import integrate_scipy
 
@@ -42,6 +41,11 @@ def integrate(
         raise ParameterError(f"t_end={t_end!r} is outside the accepted range (0, inf)")
     phi0 = np.asarray(phi0, dtype=float)
     rate_scale = min(1.0, 1.0 / model.t_hat_per_t_diff) if model.t_hat_per_t_diff > 0 else 1.0
-    if solver.method == "EXTRAP":
-        return integrate_compiled(model, phi0, solver, t_end, observer, rate_scale)
-    return integrate_scipy(model, phi0, solver, t_end, observer, rate_scale)
+    engine = METHODS[solver.method].engine
+    if engine == "compiled":
+        run = integrate_compiled
+    elif engine == "cvode":
+        from .cvode import integrate_cvode as run  # imports scikit-sundae
+    else:
+        run = integrate_scipy
+    return run(model, phi0, solver, t_end, observer, rate_scale)

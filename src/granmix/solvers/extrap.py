@@ -26,7 +26,14 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["integrate_one", "integrate_batch", "rhs_compiled", "jacobian_compiled", "STATUS"]
+__all__ = [
+    "integrate_one",
+    "integrate_batch",
+    "fixed_step_solution",
+    "rhs_compiled",
+    "jacobian_compiled",
+    "STATUS",
+]
 
 #: status codes of the kernels
 STATUS = {
@@ -156,6 +163,49 @@ def _seg(y, f, k_mean, sigma2, lower, main, upper):
     return var / n / sigma2, 2.0 * ds / n / sigma2, 2.0 * dds / n / sigma2
 
 
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def _extrapolate(
+    H, y, f, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz,
+    lower, main, upper, cps, dinvs, table, row, yj, fj, dx,
+):  # fmt: skip
+    """One step of size H from y (f = F(y), Jacobian bands at y): the extrapolation tableau.
+
+    Row k - 1 of ``table`` is the order-k result (``table[_K - 1]`` the step's result,
+    ``table[_K - 2]`` the one its error is estimated against). Returns (ok, rhs calls); ok is
+    False if a factorisation had a non-positive pivot.
+    """
+    n = y.size
+    n_rhs = 0
+    ok = _factor_all(H, lower, main, upper, cps, dinvs)
+    for j in range(_K if ok else 0):
+        nj = j + 1
+        h = H / nj
+        cp, dinv = cps[j], dinvs[j]
+        yj[:] = y
+        for sub in range(nj):
+            if sub == 0:
+                fj[:] = f
+            else:
+                _rhs(yj, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, fj)
+                n_rhs += 1
+            for i in range(n):
+                fj[i] *= h
+            _solve(h, lower, cp, dinv, fj, dx)
+            for i in range(n):
+                yj[i] += dx[i]
+        # Aitken-Neville in h: row j from the previous row (held in ``table``)
+        for i in range(n):
+            row[0, i] = yj[i]
+        for lvl in range(1, nj):
+            inv_ratio = 1.0 / (nj / (nj - lvl) - 1.0)
+            for i in range(n):
+                row[lvl, i] = row[lvl - 1, i] + (row[lvl - 1, i] - table[lvl - 1, i]) * inv_ratio
+        for lvl in range(nj):
+            for i in range(n):
+                table[lvl, i] = row[lvl, i]
+    return ok, n_rhs
+
+
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _integrate(
     phi0,
@@ -208,35 +258,11 @@ def _integrate(
         if t_end > 0.0 and t + H > t_end:
             H = t_end - t
         # the Jacobian at y is current: computed at t = 0 and after every accepted step
-        ok = _factor_all(H, lower, main, upper, cps, dinvs)
-        for j in range(_K if ok else 0):
-            nj = j + 1
-            h = H / nj
-            cp, dinv = cps[j], dinvs[j]
-            yj[:] = y
-            for sub in range(nj):
-                if sub == 0:
-                    fj[:] = f
-                else:
-                    _rhs(yj, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, fj)
-                    n_rhs += 1
-                for i in range(n):
-                    fj[i] *= h
-                _solve(h, lower, cp, dinv, fj, dx)
-                for i in range(n):
-                    yj[i] += dx[i]
-            # Aitken-Neville in h: row j from the previous row (held in ``table``)
-            for i in range(n):
-                row[0, i] = yj[i]
-            for lvl in range(1, nj):
-                inv_ratio = 1.0 / (nj / (nj - lvl) - 1.0)
-                for i in range(n):
-                    row[lvl, i] = (
-                        row[lvl - 1, i] + (row[lvl - 1, i] - table[lvl - 1, i]) * inv_ratio
-                    )
-            for lvl in range(nj):
-                for i in range(n):
-                    table[lvl, i] = row[lvl, i]
+        ok, n_sub = _extrapolate(
+            H, y, f, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz,
+            lower, main, upper, cps, dinvs, table, row, yj, fj, dx,
+        )  # fmt: skip
+        n_rhs += n_sub
         err = 0.0
         if ok:
             # RMS norm of the scaled error estimate (as scipy's integrators)
@@ -328,6 +354,40 @@ def integrate_one(phi0, form, k_mean, t_end, t_max, rtol, atol, steady_tol, rate
         "y": y_rec[:m].copy(),
         "f": f_rec[:m].copy(),
     }
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _fixed(phi0, a_s, a_d, theta, chi_s, chi_d, w0, w1, H, n_steps):
+    """``n_steps`` steps of exactly H (no error control) with the engine's own step."""
+    n = phi0.size
+    dz = 1.0 / n
+    y = phi0.copy()
+    f = np.empty(n)
+    lower, main, upper = np.empty(n - 1), np.empty(n), np.empty(n - 1)
+    cps, dinvs = np.empty((_K, n - 1)), np.empty((_K, n))
+    table, row = np.empty((_K, n)), np.empty((_K, n))
+    yj, fj, dx = np.empty(n), np.empty(n), np.empty(n)
+    for _ in range(n_steps):
+        _rhs(y, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, f)
+        _jacobian(y, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, lower, main, upper)
+        ok, _n = _extrapolate(
+            H, y, f, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz,
+            lower, main, upper, cps, dinvs, table, row, yj, fj, dx,
+        )  # fmt: skip
+        if not ok:
+            y[:] = np.nan
+            return y
+        y[:] = table[_K - 1]
+    return y
+
+
+def fixed_step_solution(phi0: np.ndarray, form: tuple, H: float, n_steps: int) -> np.ndarray:
+    """The state after ``n_steps`` EXTRAP steps of exactly ``H`` (t_D), without error control.
+
+    The same step as the adaptive engine's (:func:`_extrapolate`): for measuring its order in
+    the step size. NaN if a factorisation fails (H too large for the M-matrix property).
+    """
+    return _fixed(np.ascontiguousarray(phi0, dtype=np.float64), *form, float(H), int(n_steps))
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract"})

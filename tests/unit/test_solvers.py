@@ -98,6 +98,21 @@ def test_sampled_S_resolves_the_early_transient(method, ic):
     assert err.max() < 5e-4, err
 
 
+@pytest.mark.parametrize("size_ratio", [1.3, 3.0])
+def test_sampled_S_resolves_the_whole_run(size_ratio):
+    # unstable start: the sharp minimum of S (tau_m) and the late transient too. Uniform
+    # samples erred by 1e-2 at the minimum, samples uniform in log t or in the change of S by
+    # 8e-3 (S' = 0 there); measured now 2.1e-4 (R_d = 1.3) and 2.7e-4 (R_d = 3)
+    from granmix.diagnostics import hermite_eval
+
+    r = simulate(Parameters(size_ratio=size_ratio), ic="unstable")
+    tr, k = r.trajectory, r.model.t_hat_per_t_diff
+    t_hat = np.geomspace(1e-4, r.t_hat[-1], 4000)
+    dense = hermite_eval(tr.t_steps * k, tr.S_steps, tr.dS_steps / k, t_hat, tr.d2S_steps / k**2)
+    assert np.abs(np.interp(t_hat, r.t_hat, r.S) - dense).max() < 5e-4
+    assert r.t.size <= 1.6 * 201
+
+
 def test_t_end_gives_exact_output_grid():
     p = Parameters()
     r0 = simulate(p, ic="stable")

@@ -108,9 +108,9 @@ def _fig2(study: xr.Dataset) -> Figure:
     for row, (ic, letter) in enumerate([("unstable", "A"), ("stable", "B")]):
         ax = fig.add_subplot(gs[row, 0])
         field = study["phi_s_rd2"].sel(ic=ic).values
-        mesh = ax.pcolormesh(t, z, field.T, shading="nearest", cmap="viridis", vmin=0, vmax=1,
+        mesh = ax.pcolormesh(t, z, field.T, shading="gouraud", cmap="viridis", vmin=0, vmax=1,
                              rasterized=True)  # fmt: skip
-        ax.set(xlim=(t[0], t_max), ylabel=Z_LABEL, xlabel=T_LABEL + crop)
+        ax.set(xlim=(t[0], t_max), ylim=(0, 1), ylabel=Z_LABEL, xlabel=T_LABEL + crop)
         ax.set_title(f"$R_d$ = {rd2:g}, initially {IC_NAMES[ic]}", fontsize=11)
         _letter(ax, letter)
         axp = fig.add_subplot(gs[row, 1], sharey=ax)

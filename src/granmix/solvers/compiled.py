@@ -54,9 +54,12 @@ def integrate_compiled(
     else:
         # sampled as in the step loop, the states from the cubic Hermite dense output
         sampler = _Sampler(solver.n_out, t_end, T_REF_FAST * rate_scale)
-        sampler.start(out["y"][0], float(out["S"][0]))
+        sampler.start(out["y"][0], float(out["S"][0]), float(out["dS"][0]))
         sampler.add_steps(
-            t_nodes[1:], out["S"][1:], lambda t: hermite_states(t_nodes, out["y"], out["f"], t)
+            t_nodes[1:],
+            out["S"][1:],
+            out["dS"][1:],
+            lambda t: hermite_states(t_nodes, out["y"], out["f"], t),
         )
         t_s, y_s = sampler.samples((t_last, out["y"][-1]))
     obs = []

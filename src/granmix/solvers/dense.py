@@ -43,11 +43,13 @@ def hermite_states(t_nodes: Array, y: Array, f: Array, t: Array) -> Array:
     return out
 
 
-#: Weight of the change of S in the progress coordinate of the to-steady-state samples: a change
-#: of S by 0.2 counts as much as a decade of time.
-S_WEIGHT = 5.0
+#: Weight of the curvature of S in the progress coordinate of the to-steady-state samples (see
+#: :class:`_Sampler`).
+CURVATURE_WEIGHT = 3.0
 #: Origin of the logarithmic part of that coordinate, in units of the faster transport time.
 T_REF_FAST = 1e-4
+#: Sub-intervals per step on which the progress coordinate is evaluated.
+_SUB = 4
 
 
 class _Lattice:
@@ -86,13 +88,16 @@ class _Sampler:
     To steady state (horizon unknown), two self-thinning lattices, both starting at t = 0:
 
     - uniform in t, at most n_out points;
-    - uniform in the progress coordinate u = log10(1 + t/t_ref) + S_WEIGHT V(t), where V is the
-      variation of S accumulated over the steps (geometric in t beyond t_ref, denser where S
-      changes fast), at most n_out points. Between step ends, log10(1 + t/t_ref) is linear in
-      V (the record of S is at step ends only).
+    - uniform in the progress coordinate u = log10(1 + t/t_ref) + CURVATURE_WEIGHT C(t), at
+      most n_out points, where C = int sqrt|d2S/dt2| dt. The first term is geometric in t beyond
+      t_ref; the second is the density that equidistributes the error of linear interpolation
+      of S (h^2 |S''|/8 = (dC)^2/8 per interval), so the samples crowd where S bends: the
+      early sqrt(t) layer and the minimum of an unstable start. C does not depend on the unit
+      of time. S'' comes from the cubic Hermite through S and dS/dt at the two ends of each
+      step (the same record for every engine), evaluated on _SUB sub-intervals per step.
 
     :meth:`samples` keeps every point of the uniform grid and the progress points where that
-    lattice is the finer one (the early transient), and ends on the final state.
+    lattice is the finer one, and ends on the final state.
     """
 
     def __init__(self, n_out: int, t_end: float | None, t_ref: float) -> None:
@@ -102,38 +107,51 @@ class _Sampler:
         else:
             self.lin = _Lattice(1e-6, max(1, n_out // 2))
             self.prog = _Lattice(1e-3, max(1, n_out // 2))
-        self.t_last = 0.0
-        self.S_last = float("nan")
-        self.V = 0.0  # variation of S up to t_last
+        self.last = (0.0, float("nan"), float("nan"))  # t, S, dS/dt of the last step end
+        self.C = 0.0  # int sqrt|S''| dt up to the last step end
 
-    def start(self, y0: Array, S0: float) -> None:
-        """The initial state (t = 0: the first point of each lattice)."""
-        self.S_last = float(S0)
+    def start(self, y0: Array, S0: float, dS0: float) -> None:
+        """The initial state (t = 0: the first point of each lattice), S and dS/dt there."""
+        self.last = (0.0, float(S0), float(dS0))
         for lat in (self.lin, self.prog):
             if lat is not None:
                 lat.add(np.zeros(1), y0[None, :].copy())
 
-    def _log(self, t: Array) -> Array:
-        return np.log10(1.0 + np.asarray(t) / self.t_ref)
+    def _progress(self, t: Array, S: Array, dS: Array) -> tuple[Array, Array]:
+        """(w, u) on _SUB sub-intervals of each step between the nodes t (with S, dS/dt)."""
+        h = np.diff(t)
+        slope = np.diff(S) / h
+        # S'' of each step's cubic Hermite, linear from its start to its end
+        d2_start = (6.0 * slope - 4.0 * dS[:-1] - 2.0 * dS[1:]) / h
+        d2_end = (-6.0 * slope + 2.0 * dS[:-1] + 4.0 * dS[1:]) / h
+        frac = np.linspace(0.0, 1.0, _SUB + 1)
+        root = np.sqrt(np.abs(d2_start[:, None] + frac * (d2_end - d2_start)[:, None]))
+        dC = 0.5 * (root[:, 1:] + root[:, :-1]) * (h[:, None] / _SUB)
+        C = self.C + np.concatenate([[0.0], np.cumsum(dC)])
+        t_sub = np.concatenate([[t[0]], (t[:-1, None] + frac[1:] * h[:, None]).ravel()])
+        w = np.log10(1.0 + t_sub / self.t_ref)
+        return w, w + CURVATURE_WEIGHT * C
 
-    def add_steps(self, t: Array, S: Array, dense: Callable[[Array], Array]) -> None:
-        """Step ends ``t`` (increasing, after the last one added) with S there; ``dense(times)``
-        gives the states at times in (t_last, t[-1]], shape (len(times), nz)."""
-        t = np.concatenate([[self.t_last], np.asarray(t, dtype=float)])
+    def add_steps(self, t: Array, S: Array, dS: Array, dense: Callable[[Array], Array]) -> None:
+        """Step ends ``t`` (increasing, after the last one added) with S and dS/dt there;
+        ``dense(times)`` gives the states at times in (last end, t[-1]], shape (len(times), nz).
+        """
+        t0, S0, dS0 = self.last
+        t = np.concatenate([[t0], np.asarray(t, dtype=float)])
         times = [self.lin.due(float(t[-1]))]
         if self.prog is not None:
-            S = np.concatenate([[self.S_last], np.asarray(S, dtype=float)])
-            w = self._log(t)
-            u = w + S_WEIGHT * (self.V + np.concatenate([[0.0], np.cumsum(np.abs(np.diff(S)))]))
+            S = np.concatenate([[S0], np.asarray(S, dtype=float)])
+            dS = np.concatenate([[dS0], np.asarray(dS, dtype=float)])
+            w, u = self._progress(t, S, dS)
             u_new = self.prog.due(float(u[-1]))
             j = np.clip(np.searchsorted(u, u_new, side="left") - 1, 0, u.size - 2)
-            frac = np.clip((u_new - u[j]) / (u[j + 1] - u[j]), 0.0, 1.0)  # u strictly increases
-            w_new = w[j] + frac * (w[j + 1] - w[j])
-            t_prog = np.minimum(self.t_ref * (10.0**w_new - 1.0), t[-1])
-            times.append(np.maximum(t_prog, t[j]))
-            self.V = (float(u[-1]) - float(w[-1])) / S_WEIGHT
-            self.S_last = float(S[-1])
-        self.t_last = float(t[-1])
+            part = np.clip((u_new - u[j]) / (u[j + 1] - u[j]), 0.0, 1.0)  # u strictly increases
+            w_new = w[j] + part * (w[j + 1] - w[j])
+            times.append(np.clip(self.t_ref * (10.0**w_new - 1.0), t[0], t[-1]))
+            self.C = float(u[-1] - w[-1]) / CURVATURE_WEIGHT
+            self.last = (float(t[-1]), float(S[-1]), float(dS[-1]))
+        else:
+            self.last = (float(t[-1]), float("nan"), float("nan"))
         sizes = [a.size for a in times]
         if sum(sizes):
             states = dense(np.concatenate(times))
@@ -157,7 +175,7 @@ class _Sampler:
                 if k is not None
                 else np.abs(tp - t[0])
             )
-            keep = np.flatnonzero((gap < 0.5 * self.lin.du) & (near > 0.25 * gap))
+            keep = np.flatnonzero((gap < self.lin.du) & (near > 0.25 * gap))
             t = np.concatenate([t, tp[keep]])
             y += [self.prog.y[i] for i in keep]
         order = np.argsort(t, kind="stable")

@@ -155,7 +155,7 @@ def integrate_stepped(
     obs = [observer(0.0, phi0, dydt0)] if observer else []
     k_mean = model.params.small_fraction
     seg = [_segregation_and_rate(phi0, dydt0, k_mean)]
-    sampler.start(phi0, seg[0][0])
+    sampler.start(phi0, *seg[0])
     status, message, n_extra = "failed", "", 1
     n_steps = 0
     y_check, t_check, rate = phi0.copy(), 0.0, np.inf
@@ -178,7 +178,9 @@ def integrate_stepped(
             dydt = model.rhs(y)
             n_extra += 1
         seg.append(_segregation_and_rate(y, dydt, k_mean))
-        sampler.add_steps(np.array([ode.t]), np.array([seg[-1][0]]), ode.dense)
+        sampler.add_steps(
+            np.array([ode.t]), np.array([seg[-1][0]]), np.array([seg[-1][1]]), ode.dense
+        )
         # The steady test uses a secant rate, not rhs(y): the Newton iterates of an implicit
         # method, and an explicit method running at its stability limit, leave a noise of a few
         # 1e-9 in the stiff modes that the Jacobian (||J|| ~ 4 nz^2) amplifies into a floor of

@@ -231,7 +231,8 @@ def assemble_study(
         "z_hat": ("z_hat", z_hat, {"units": "1", "long_name": "nondimensional height z/h"}),
     }
     if len(rd2) == 2:
-        t2 = np.linspace(0.0, max(float(d["t_hat"][-1]) for d in rd2.values()), 301)
+        # the runs' own sample times (dense in the early transient), both fields on all of them
+        t2 = np.unique(np.concatenate([d["t_hat"].values for d in rd2.values()]))
         fields = []
         for ic in ICS:
             d = rd2[ic]

@@ -80,7 +80,8 @@ def cli() -> None:
     "--method",
     type=click.Choice(list(METHODS)),
     default=None,
-    help="Integrator: EXTRAP (default, compiled implicit), BDF, Radau, RK45 (the paper's, slow).",
+    help="Integrator: EXTRAP (default, compiled implicit), BDF, Radau, RK45 (the paper's, slow), "
+    "CVODE (SUNDIALS; pip install 'granmix[cvode]').",
 )
 @click.option(
     "--t-end", type=float, default=None, help="Final time in seconds (default: run until steady)."

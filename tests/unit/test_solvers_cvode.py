@@ -31,18 +31,21 @@ def runs(request):
 
 
 def test_cvode_agrees_with_extrap_and_bdf(runs):
-    # rtol = 1e-6: tau_m (a transient quantity) to a few rtol; S_inf and the steady profile to
-    # the steady stop (steady_tol = 1e-8 per unit t_hat leaves the state ~1e-9 from steady)
+    # rtol = 1e-6, against EXTRAP at rtol 1e-11 and against each other: tau_m to 30 rtol, S_inf
+    # and the steady profile to 0.2 rtol (measured: tau_m 2.6e-7 and 8.4e-6 relative, S_inf
+    # 1e-8 and 4e-9 for CVODE; over the paper's 62 runs its worst S_inf is 2.5e-7)
     ic, ref, by_method = runs
     rtol = Solver().rtol
     for m, r in by_method.items():
         assert r.status == "steady", (m, r.trajectory.message)
-        assert abs(r.S_inf - ref.S_inf) < 2e-8, m
-        assert np.abs(r.phi_final - ref.phi_final).max() < 2e-8, m
+        assert abs(r.S_inf - ref.S_inf) < 0.2 * rtol, m
+        assert np.abs(r.phi_final - ref.phi_final).max() < 0.2 * rtol, m
         assert abs(r.tau_m / ref.tau_m - 1) < 30 * rtol, (m, r.tau_m, ref.tau_m)
-    cv, bdf = by_method["CVODE"], by_method["BDF"]
-    assert abs(cv.tau_m / bdf.tau_m - 1) < 60 * rtol
-    assert abs(cv.S_inf - bdf.S_inf) < 2e-8
+    cv, bdf, ex = by_method["CVODE"], by_method["BDF"], by_method["EXTRAP"]
+    for other in (bdf, ex):
+        assert abs(cv.tau_m / other.tau_m - 1) < 60 * rtol
+        assert abs(cv.S_inf - other.S_inf) < 0.4 * rtol
+        assert np.abs(cv.phi_final - other.phi_final).max() < 0.4 * rtol
 
 
 def test_cvode_error_follows_its_tolerance():

@@ -243,8 +243,8 @@ def simulate(
         needs it (:func:`~granmix.model.required_nz`); with an array ``ic``, its length (an
         explicit ``nz`` must then match it).
     method
-        ``"EXTRAP"`` (default, compiled), ``"BDF"``, ``"Radau"`` or ``"RK45"`` (the paper's
-        method); ignored if
+        ``"EXTRAP"`` (default, compiled), ``"BDF"``, ``"Radau"``, ``"RK45"`` (the paper's
+        method) or ``"CVODE"`` (SUNDIALS, the ``cvode`` extra); ignored if
         ``solver`` is given.
     t_end
         Final time in seconds; ``None`` runs until steady.

@@ -42,9 +42,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicHermiteSpline
 
 from .closures import make_closure
+from .diagnostics import hermite_eval
 from .exact.colehopf import cole_hopf_segregation
 from .exact.inviscid import inviscid_minimum, inviscid_segregation
 from .exact.steady import ExactSteadyState
@@ -302,12 +302,13 @@ def check_cole_hopf(
 
 # --------------------------------------------------------------------------------------------- c
 def _minimum(run: Run) -> tuple[float, float]:
-    """(t_hat, S) of the transient minimum, on the cubic Hermite dense output of the steps."""
+    """(t_hat, S) of the transient minimum, on the dense output of S at the steps that located
+    it (quintic with the default engine, which records d2S/dt2; cubic otherwise)."""
     tr = run.trajectory
     k = run.model.t_hat_per_t_diff
     t_min = run.tau_m_hat
-    spline = CubicHermiteSpline(tr.t_steps * k, tr.S_steps, tr.dS_steps / k)
-    return float(t_min), float(spline(t_min))
+    dd = None if tr.d2S_steps is None else tr.d2S_steps / k**2
+    return float(t_min), float(hermite_eval(tr.t_steps * k, tr.S_steps, tr.dS_steps / k, t_min, dd))
 
 
 def check_inviscid_limit(

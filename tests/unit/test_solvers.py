@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from granmix import (
+    METHODS,
     Grid,
     ParameterError,
     Parameters,
@@ -135,7 +136,19 @@ def test_no_steady_state_by_t_max_is_a_failure():
         simulate(Parameters(), solver=Solver(t_max_diff=1e-3))
 
 
-def test_nonfinite_state_is_reported():
+@pytest.mark.parametrize(
+    "method",
+    [
+        "RK45",
+        pytest.param(
+            "CVODE",
+            marks=pytest.mark.skipif(
+                METHODS["CVODE"].missing() is not None, reason="scikit-sundae not installed"
+            ),
+        ),
+    ],
+)
+def test_nonfinite_state_is_reported(method):
     class Broken(SegregationModel):
         def rhs(self, phi):
             out = super().rhs(phi)
@@ -144,7 +157,7 @@ def test_nonfinite_state_is_reported():
 
     model = Broken(Parameters(), Grid(50))
     with np.errstate(all="ignore"):
-        tr = integrate(model, initial_profile("stable", model.grid), Solver(method="RK45"))
+        tr = integrate(model, initial_profile("stable", model.grid), Solver(method=method))
     assert tr.status == "failed"
     assert "non-finite" in tr.message or "failed" in tr.message
 

@@ -99,16 +99,7 @@ def test_cvode_failures_are_reported():
         simulate(P, solver=Solver("CVODE", max_steps=5))
     with pytest.raises(SolverError, match="no steady state by"):
         simulate(P, solver=Solver("CVODE", t_max_diff=1e-3))
-
-    class Broken(SegregationModel):
-        def rhs(self, phi):
-            out = super().rhs(phi)
-            return out * np.nan if phi[0] < 1 - 1e-3 else out
-
-    model = Broken(Parameters(), Grid(50))
-    with np.errstate(all="ignore"):
-        tr = integrate(model, initial_profile("stable", model.grid), Solver("CVODE"))
-    assert tr.status == "failed" and "non-finite" in tr.message
+    # a non-finite rhs: test_solvers.py::test_nonfinite_state_is_reported
 
 
 def test_cvode_declares_what_it_is():

@@ -2,8 +2,8 @@
 
 Method ``"CVODE"``, the optional extra ``pip install 'granmix[cvode]'``. CVODE gets the model's
 analytic tridiagonal Jacobian (:meth:`~granmix.model.SegregationModel.jacobian_bands`) through
-its banded direct solver (bandwidths 1 and 1), and is advanced one internal step at a time
-(``onestep`` mode, stopping exactly at the end time) by granmix's own loop
+its banded direct solver (bandwidths 1 and 1). :class:`CvodeStepper` advances it one internal
+step at a time (``onestep`` mode, stopping exactly at the end time) for granmix's own loop
 (:func:`~granmix.solvers.scipy_loop.integrate_stepped`): the same steady-state stop, samples,
 records of S and dS/dt, status and messages as scipy's integrators. The samples between step
 ends are CVODE's own interpolating polynomial (of the order of the step).
@@ -11,44 +11,35 @@ ends are CVODE's own interpolating polynomial (of the order of the step).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
-from ..model import SegregationModel
-from .base import Array, Observer, Solver, Trajectory
-from .scipy_loop import integrate_stepped
+from .base import Array, Solver
+from .scipy_loop import Problem
 
-__all__ = ["integrate_cvode"]
+__all__ = ["CvodeStepper"]
 
 _TSTOP_RETURN = 1  # CVODE's flag: the stop time was reached
 
 
-class _CvodeStepper:
+class CvodeStepper:
     """CVODE (BDF, banded analytic Jacobian) as a :class:`~granmix.solvers.scipy_loop.Stepper`."""
 
-    def __init__(
-        self,
-        fun: Callable[[float, Array], Array],
-        model: SegregationModel,
-        phi0: Array,
-        t_bound: float,
-        solver: Solver,
-    ) -> None:
+    def __init__(self, problem: Problem, solver: Solver) -> None:
         from sksundae.cvode import CVODE
 
+        phi0 = np.asarray(problem.phi0, dtype=float)
         idx = np.arange(phi0.size)
 
         def rhsfn(t: float, y: Array, yp: Array) -> None:
-            yp[:] = fun(t, y)
+            yp[:] = problem.fun(t, y)
 
         def jacfn(_t: float, y: Array, _yp: Array, jj: Array) -> None:
-            lower, main, upper = model.jacobian_bands(y)
+            lower, main, upper = problem.model.jacobian_bands(y)
             jj[idx, idx] = main
             jj[idx[1:], idx[:-1]] = lower
             jj[idx[:-1], idx[1:]] = upper
 
-        self.t_bound = float(t_bound)
+        self.t_bound = float(problem.t_bound)
         self.cv = CVODE(
             rhsfn,
             method="BDF",
@@ -59,8 +50,8 @@ class _CvodeStepper:
             uband=1,
             jacfn=jacfn,
         )
-        self.cv.init_step(0.0, np.asarray(phi0, dtype=float))
-        self.t, self.y = 0.0, np.asarray(phi0, dtype=float).copy()
+        self.cv.init_step(0.0, phi0)
+        self.t, self.y = 0.0, phi0.copy()
         self.finished = False
         self.nfev = self.njev = self.nlu = 0  # scikit-sundae does not report LU factorisations
 
@@ -83,15 +74,3 @@ class _CvodeStepper:
 
     def rate(self) -> Array | None:
         return None
-
-
-def integrate_cvode(
-    model: SegregationModel,
-    phi0: Array,
-    solver: Solver,
-    t_end: float | None,
-    observer: Observer | None,
-    rate_scale: float,
-) -> Trajectory:
-    """Integrate with CVODE (``solver.method == "CVODE"``) through granmix's step loop."""
-    return integrate_stepped(model, phi0, solver, t_end, observer, rate_scale, _CvodeStepper)

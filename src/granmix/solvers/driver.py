@@ -8,7 +8,7 @@ from ..model import SegregationModel
 from ..params import ParameterError
 from .base import METHODS, Array, Observer, Solver, Trajectory
 from .compiled import integrate_compiled
-from .scipy_loop import integrate_scipy
+from .scipy_loop import ScipyStepper, integrate_stepped
 
 __all__ = ["integrate"]
 
@@ -43,9 +43,9 @@ def integrate(
     rate_scale = min(1.0, 1.0 / model.t_hat_per_t_diff) if model.t_hat_per_t_diff > 0 else 1.0
     engine = METHODS[solver.method].engine
     if engine == "compiled":
-        run = integrate_compiled
-    elif engine == "cvode":
-        from .cvode import integrate_cvode as run  # imports scikit-sundae
+        return integrate_compiled(model, phi0, solver, t_end, observer, rate_scale)
+    if engine == "cvode":
+        from .cvode import CvodeStepper as stepper  # imports scikit-sundae
     else:
-        run = integrate_scipy
-    return run(model, phi0, solver, t_end, observer, rate_scale)
+        stepper = ScipyStepper
+    return integrate_stepped(model, phi0, solver, t_end, observer, rate_scale, stepper)

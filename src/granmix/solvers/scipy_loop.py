@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import scipy.integrate as si
@@ -45,13 +45,23 @@ from .base import (
 )
 from .dense import T_REF_FAST, _Sampler
 
-__all__ = ["Stepper", "integrate_scipy", "integrate_stepped"]
+__all__ = ["Problem", "ScipyStepper", "Stepper", "integrate_stepped"]
 
 _SCIPY = {"BDF": si.BDF, "Radau": si.Radau, "RK45": si.RK45}
 
 
 class _NonFinite(ArithmeticError):
     pass
+
+
+class Problem(NamedTuple):
+    """What a stepper integrates: phi' = fun(t, phi) from phi0 at t_D = 0 to t_bound (``fun`` is
+    the model's rhs, raising on a non-finite value; the model also gives the Jacobian)."""
+
+    fun: Callable[[float, Array], Array]
+    model: SegregationModel
+    phi0: Array
+    t_bound: float
 
 
 class Stepper(Protocol):
@@ -78,29 +88,26 @@ class Stepper(Protocol):
         """f(t, y) at the step end if the method keeps it (FSAL), else None."""
 
 
-#: Builds a stepper from (rhs, model, phi0, t_bound, solver).
-StepperFactory = Callable[
-    [Callable[[float, Array], Array], SegregationModel, Array, float, Solver], Stepper
-]
+#: Builds a stepper (a :class:`Stepper` class is one).
+StepperFactory = Callable[[Problem, Solver], Stepper]
 
 
-class _ScipyStepper:
+class ScipyStepper:
     """scipy's BDF, Radau or RK45 as a :class:`Stepper` (the implicit ones with the Jacobian)."""
 
-    def __init__(
-        self,
-        fun: Callable[[float, Array], Array],
-        model: SegregationModel,
-        phi0: Array,
-        t_bound: float,
-        solver: Solver,
-    ) -> None:
+    def __init__(self, problem: Problem, solver: Solver) -> None:
         self.method = METHODS[solver.method]
         kwargs = {}
         if self.method.uses_jacobian:
-            kwargs["jac"] = lambda _t, y: model.jacobian(y)
+            kwargs["jac"] = lambda _t, y: problem.model.jacobian(y)
         self.ode = _SCIPY[solver.method](
-            fun, 0.0, phi0, t_bound, rtol=solver.rtol, atol=solver.atol, **kwargs
+            problem.fun,
+            0.0,
+            problem.phi0,
+            problem.t_bound,
+            rtol=solver.rtol,
+            atol=solver.atol,
+            **kwargs,
         )
 
     t = property(lambda self: float(self.ode.t))
@@ -133,7 +140,12 @@ def integrate_stepped(
     rate_scale: float,
     make_stepper: StepperFactory,
 ) -> Trajectory:
-    """Run the integrator that ``make_stepper`` builds with the steady-state stop and samples."""
+    """Integrate with the stepper ``make_stepper`` builds (:class:`ScipyStepper`, or
+    :class:`~granmix.solvers.cvode.CvodeStepper`), with the steady-state stop and samples.
+
+    Parameters as :func:`~granmix.solvers.driver.integrate`; ``rate_scale`` converts a rate per
+    t_D into one per unit of the faster transport time.
+    """
     method: Method = METHODS[solver.method]
     t_bound = t_end if t_end is not None else solver.t_max_diff
 
@@ -147,7 +159,7 @@ def integrate_stepped(
     start = time.perf_counter()
     if not np.all(np.isfinite(model.rhs(phi0))):
         raise ParameterError("the initial profile gives a non-finite right-hand side")
-    ode = make_stepper(fun, model, phi0, t_bound, solver)
+    ode = make_stepper(Problem(fun, model, phi0, t_bound), solver)
     sampler = _Sampler(solver.n_out, t_end, T_REF_FAST * rate_scale)
 
     t_steps = [0.0]
@@ -233,15 +245,3 @@ def integrate_stepped(
         n_lu=ode.nlu,
         wall_time=wall,
     )
-
-
-def integrate_scipy(
-    model: SegregationModel,
-    phi0: Array,
-    solver: Solver,
-    t_end: float | None,
-    observer: Observer | None,
-    rate_scale: float,
-) -> Trajectory:
-    """Step one of scipy's integrators (``solver.method``) with the steady-state stop."""
-    return integrate_stepped(model, phi0, solver, t_end, observer, rate_scale, _ScipyStepper)

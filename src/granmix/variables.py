@@ -97,7 +97,8 @@ VARIABLES: dict[str, VariableSpec] = {
     "dS_dt_step": VariableSpec(
         ("step",),
         "s-1",
-        "exact dS/dt at the end of each solver step (with S_step: a cubic Hermite dense output)",
+        "exact dS/dt at the end of each solver step (with S_step: a Hermite dense output of S, "
+        "quintic where d2S_dt2_step is recorded)",
     ),
     "d2S_dt2_step": VariableSpec(
         ("step",),

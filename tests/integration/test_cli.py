@@ -226,6 +226,19 @@ BAD_SWEEP = [
     ("[extras]\nx = 1\n", "unknown table 'extras'"),
     ("", "no cases"),
     ("[[cases]]\nsize_ratio = 2\nic = 'sideways'\n", "ic='sideways' is not known"),
+    # wrong types and values: refused before any work, as one line
+    ("[sweep]\ngrid = 3\n", "grid must be a table"),
+    ("parameters = 3\n", "parameters must be a table"),
+    ("cases = 3\n", "cases must be an array of tables"),
+    ("sweep = 3\n", "sweep must be a table"),
+    ("[sweep]\nnz = ['abc']\n", "nz='abc' must be a whole number"),
+    ("[sweep]\nnz = [250.7]\n", "nz=250.7 must be a whole number"),
+    ("[[cases]]\nnz = 250.7\n", "nz=250.7 must be a whole number"),
+    ("[sweep]\nt_end = 'abc'\n", "t_end must be a number"),
+    ("[sweep]\nt_end = -5.0\n", "t_end=-5.0 is outside"),
+    ("[sweep]\nt_end = nan\n", "t_end=nan is outside"),
+    ("[[cases]]\nt_end = inf\n", "t_end=inf is outside"),
+    ("[sweep]\nic = [3]\n", "ic=3 is not known"),
 ]
 
 

@@ -156,35 +156,6 @@ def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path):
     assert not any(_alive(int(c)) for c in children)
 
 
-BAD_SWEEP_TYPES = [
-    ("[sweep]\ngrid = 3\n", "grid must be a table"),
-    ("parameters = 3\n", "parameters must be a table"),
-    ("cases = 3\n", "cases must be an array of tables"),
-    ("sweep = 3\n", "sweep must be a table"),
-    ("[sweep]\nnz = ['abc']\n", "nz='abc' must be a whole number"),
-    ("[sweep]\nnz = [250.7]\n", "nz=250.7 must be a whole number"),
-    ("[[cases]]\nnz = 250.7\n", "nz=250.7 must be a whole number"),
-    ("[sweep]\nt_end = 'abc'\n", "t_end must be a number"),
-    ("[sweep]\nt_end = -5.0\n", "t_end=-5.0 is outside"),
-    ("[sweep]\nt_end = nan\n", "t_end=nan is outside"),
-    ("[[cases]]\nt_end = inf\n", "t_end=inf is outside"),
-    ("[sweep]\nic = [3]\n", "ic=3 is not known"),
-]
-
-
-@pytest.mark.parametrize("text, message", BAD_SWEEP_TYPES)
-def test_bad_sweep_file_types_are_one_line_before_any_work(text, message, tmp_path, capsys):
-    cfg = tmp_path / "bad.toml"
-    cfg.write_text(text)
-    out = tmp_path / "never"
-    with pytest.raises(SystemExit) as exc:
-        main(["sweep", "--config", str(cfg), "--out", str(out)])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and message in err[0], err
-    assert not out.exists()
-
-
 @pytest.mark.parametrize(
     "scheduler, message",
     [

@@ -49,8 +49,6 @@ from scipy.optimize import brentq
 from .params import ParameterError, Parameters
 
 __all__ = [
-    "PRESSURE_MODELS",
-    "SHEAR_MODELS",
     "PressureProfile",
     "ShearProfile",
     "UniformShear",
@@ -66,13 +64,10 @@ Array = NDArray[np.float64]
 #: what ``shear=profile`` accepts: samples on [0, h], (z [m], gdot) pairs, or gdot(z [m])
 ShearData = ArrayLike | Callable[[Array], ArrayLike]
 
-PRESSURE_MODELS = ("uniform", "overburden", "lithostatic")
-SHEAR_MODELS = ("uniform", "band", "profile", "mu_i")
-
 
 # ---------------------------------------------------------------------------- pressure
 class PressureProfile:
-    """p(z_hat) [Pa] of one of :data:`PRESSURE_MODELS`.
+    """p(z_hat) [Pa] of one of :data:`~granmix.params.PRESSURES`.
 
     Written p = p0 q(z_hat) with q = 1 (uniform), 1 + beta (1 - z_hat) (overburden) or
     beta (1 - z_hat) (lithostatic), beta = rho_* Phi g h / p0.

@@ -22,7 +22,6 @@ __all__ = [
     "delta_m_theory",
     "peclet_effective_lithostatic",
     "delta_m_lithostatic",
-    "tau_m_asymptotes",
 ]
 
 Array = NDArray[np.float64]
@@ -135,14 +134,3 @@ def delta_m_lithostatic(params: Parameters, saturate: bool = True) -> float:
     """delta_m ~= 2 A Phi (1-K) ln(2+sqrt3) / (B (R_d-1)[1 + E (R_d-1)/2]), eq. (delta_m_Pe_eff)."""
     pe = peclet_effective_lithostatic(params)
     return float(delta_m_theory(pe, saturate)) if pe > 0 else 1.0
-
-
-def tau_m_asymptotes(pe: ArrayLike) -> tuple[Array, Array]:
-    """The two limits of eq. (tau_m_scaling) in diffusive time h^2/D: tau_m ~ 1 (Pe << 1) and
-    tau_m ~ 1/Pe (Pe >> 1).
-
-    The paper gives scalings only, not prefactors: both are returned with unit prefactor, for
-    plotting against measured tau_m (a fitted exponent a must lie in -1 < a < 0).
-    """
-    pe = np.asarray(pe, dtype=float)
-    return np.ones_like(pe), 1.0 / pe

@@ -6,7 +6,7 @@ Time inside every solver is the diffusive time t_D = t D_ref / h^2.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.integrate as si
@@ -102,7 +102,6 @@ class Trajectory:
     n_lu: int
     wall_time: float
     d2S_steps: Array | None = None  #: d2S/dt_D^2 at t_steps (compiled engine; quintic Hermite)
-    extra: dict = field(default_factory=dict)
 
     @property
     def success(self) -> bool:

@@ -87,22 +87,6 @@ def _jacobian(phi, a_s, a_d, theta, chi_s, chi_d, w0, w1, dz, lower, main, upper
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _factor(h, lower, main, upper, cp, dinv):
-    """LU of I - h J (Thomas); returns False if a pivot is not positive and finite."""
-    n = main.size
-    piv = 1.0 - h * main[0]
-    for i in range(n):
-        if i > 0:
-            piv = 1.0 - h * main[i] - (-h * lower[i - 1]) * cp[i - 1]
-        if not (piv > 0.0) or not np.isfinite(piv):
-            return False
-        dinv[i] = 1.0 / piv
-        if i < n - 1:
-            cp[i] = -h * upper[i] * dinv[i]
-    return True
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _factor_all(H, lower, main, upper, cps, dinvs):
     """LU of I - (H/n_j) J for all n_j = 1..k at once: the k recurrences are independent, so
     their divisions pipeline instead of waiting on each other. False if a pivot is not positive."""

@@ -27,7 +27,7 @@ This module is the one place where the physics formulas of Section 2 live.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,6 +37,7 @@ from .profiles import PressureProfile, ShearData, ShearProfile, make_pressure, m
 
 __all__ = [
     "peclet_prefactor",
+    "FastClosure",
     "Closure",
     "Trewhela2021",
     "ConstantClosure",
@@ -54,6 +55,18 @@ def peclet_prefactor(params: Parameters) -> float:
     With h from Section 2, P0 = B (mu_w/mu1 - 1)/(A Phi) does not depend on g, p0 or rho_*.
     """
     return params.B * params.rho_grain * params.g * params.layer_height / (params.A * params.p0)
+
+
+class FastClosure(NamedTuple):
+    """A closure in the compiled engine's form: f_sl = F (1 - chi_s phi)^2 [w0 + w1 (1 - phi)],
+    D_sl = D (1 - chi_d phi)^2 (see :class:`~granmix.model.FastForm`)."""
+
+    F: Array  #: velocity scale F(z) [m s-1] at the heights asked for
+    D: Array  #: diffusivity scale D(z) [m2 s-1]
+    chi_s: float
+    chi_d: float
+    w0: float
+    w1: float
 
 
 class Closure(ABC):
@@ -120,9 +133,10 @@ class Closure(ABC):
         return (f, df, d, dd) if derivatives else (f, None, d, None)
 
     @abstractmethod
-    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float, float] | None:
-        """(F(z), D(z), chi_s, chi_d, w0, w1) such that f_sl = F (1 - chi_s phi)^2 [w0 + w1 (1 -
-        phi)] and D_sl = D (1 - chi_d phi)^2, for the compiled engine; None for another form."""
+    def fast_form(self, z_hat: ArrayLike) -> FastClosure | None:
+        """The closure at heights ``z_hat`` in the compiled engine's form (:class:`FastClosure`:
+        f_sl = F (1 - chi_s phi)^2 [w0 + w1 (1 - phi)], D_sl = D (1 - chi_d phi)^2); None for a
+        closure of another form (the compiled engine then refuses it)."""
 
     # ------------------------------------------------------------------ Peclet number
     def kappa(self, phi: ArrayLike) -> Array:
@@ -244,12 +258,12 @@ class Trewhela2021(Closure):
             return u / a
         return log_phi / c - log_1mphi / a + (b / (a * c)) * np.log(c - b * np.exp(log_phi))
 
-    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float, float] | None:
+    def fast_form(self, z_hat: ArrayLike) -> FastClosure | None:
         p = self.params
         r1 = p.size_ratio - 1.0
         gdot = self.shear_rate(z_hat)
         f = p.B * p.rho_grain * p.g * gdot * p.d_large**2 / self.pressure(z_hat)
-        return f, p.A * gdot * p.d_large**2, p.chi_d, p.chi_d, r1, p.E * r1**2
+        return FastClosure(f, p.A * gdot * p.d_large**2, p.chi_d, p.chi_d, r1, p.E * r1**2)
 
 
 class ConstantClosure(Trewhela2021):
@@ -279,11 +293,11 @@ class ConstantClosure(Trewhela2021):
         a, b = super().peclet_coefficients()
         return a + b * (1.0 - self.params.small_fraction), 0.0
 
-    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float, float] | None:
+    def fast_form(self, z_hat: ArrayLike) -> FastClosure | None:
         z = np.asarray(z_hat, dtype=float)
         f, _ = self.velocity(np.zeros_like(z), z)
         d, _ = self.diffusivity(np.zeros_like(z), z)
-        return f, d, 0.0, 0.0, 1.0, 0.0
+        return FastClosure(f, d, 0.0, 0.0, 1.0, 0.0)
 
 
 class Schlick2015(Closure):
@@ -342,10 +356,12 @@ class Schlick2015(Closure):
         log_1mphi = -np.logaddexp(0.0, u)
         return (log_phi - (1.0 - chi) ** 2 * log_1mphi - chi**2 * np.exp(log_phi)) / big
 
-    def fast_form(self, z_hat: ArrayLike) -> tuple[Array, Array, float, float, float, float] | None:
+    def fast_form(self, z_hat: ArrayLike) -> FastClosure | None:
         p = self.params
         gdot = self.shear_rate(z_hat)
-        return self._coefficient() * gdot, p.A * gdot * p.d_large**2, 0.0, p.chi_d, 1.0, 0.0
+        return FastClosure(
+            self._coefficient() * gdot, p.A * gdot * p.d_large**2, 0.0, p.chi_d, 1.0, 0.0
+        )
 
 
 #: name -> closure class; every closure here is run through the same tests.

@@ -36,6 +36,8 @@ quantities that the variance budget needs.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -46,9 +48,33 @@ from .grid import Grid
 from .params import ParameterError, Parameters
 from .profiles import ShearData
 
-__all__ = ["SegregationModel", "CELL_PECLET_LIMIT", "required_nz", "static_cells"]
+__all__ = ["SegregationModel", "FastForm", "CELL_PECLET_LIMIT", "required_nz", "static_cells"]
 
 Array = NDArray[np.float64]
+
+
+class FastForm(NamedTuple):
+    """The model on the interior faces in the compiled engine's nondimensional form
+    (:mod:`granmix.solvers.extrap`): s = a_s (1 - chi_s phi)^2 [w0 + w1 (1 - phi)],
+    d = a_d (1 - chi_d phi)^2, with the upwind weights theta.
+
+    One case: arrays over the faces and floats. Many (:meth:`stack`): a first axis of cases on
+    every field. The kernels take the fields as separate arguments, in this order.
+    """
+
+    a_s: Array  #: segregation coefficient h f_sl/D_ref without its phi-factors, per face
+    a_d: Array  #: diffusivity D_sl/D_ref without its phi-factor, per face
+    theta: Array  #: upwind weight of each face (zero except near a p = 0 top)
+    chi_s: float | Array
+    chi_d: float | Array
+    w0: float | Array
+    w1: float | Array
+
+    @classmethod
+    def stack(cls, forms: Sequence[FastForm]) -> FastForm:
+        """Many cases in one (first axis = cases), as ``integrate_batch`` takes them."""
+        return cls(*(np.array([f[k] for f in forms]) for k in range(len(cls._fields))))
+
 
 #: Largest cell Peclet number Pe_max * dz for which central face values keep 0 <= phi <= 1.
 CELL_PECLET_LIMIT = 2.0
@@ -172,19 +198,22 @@ class SegregationModel:
         lower, main, upper = self.jacobian_bands(phi)
         return sp.diags([lower, main, upper], [-1, 0, 1], format="csc")
 
-    def fast_form(self) -> tuple[Array, Array, Array, float, float, float, float] | None:
-        """The closure on the interior faces in the compiled engine's nondimensional form
-        (a_s, a_d, theta, chi_s, chi_d, w0, w1): s = a_s (1 - chi_s phi)^2 [w0 + w1 (1 - phi)],
-        d = a_d (1 - chi_d phi)^2, theta the upwind weights; None if the closure has another
-        form."""
+    def fast_form(self) -> FastForm | None:
+        """The model in the compiled engine's form (:class:`FastForm`); None if the closure has
+        another form."""
         form = self.closure.fast_form(self._zf)
         if form is None:
             return None
-        f, d, chi_s, chi_d, w0, w1 = form
-        a_s = np.ascontiguousarray(np.broadcast_to(self._s_scale * f, self._zf.shape), float)
-        a_d = np.ascontiguousarray(np.broadcast_to(d / self.D_ref, self._zf.shape), float)
-        theta = np.ascontiguousarray(self.theta, float)
-        return a_s, a_d, theta, float(chi_s), float(chi_d), float(w0), float(w1)
+        shape = self._zf.shape
+        return FastForm(
+            a_s=np.ascontiguousarray(np.broadcast_to(self._s_scale * form.F, shape), float),
+            a_d=np.ascontiguousarray(np.broadcast_to(form.D / self.D_ref, shape), float),
+            theta=np.ascontiguousarray(self.theta, float),
+            chi_s=float(form.chi_s),
+            chi_d=float(form.chi_d),
+            w0=float(form.w0),
+            w1=float(form.w1),
+        )
 
     # ------------------------------------------------------------------ time units
     @property

@@ -21,7 +21,7 @@ from .._version import __version__
 from ..diagnostics import hermite_eval, mixing_layer_above, tau_max_mixing
 from ..grid import Grid
 from ..initial import initial_profile
-from ..model import SegregationModel, static_cells
+from ..model import FastForm, SegregationModel, static_cells
 from ..params import ParameterError, Parameters
 from ..solvers import Solver
 
@@ -94,7 +94,7 @@ def simulate_batch(
         forms = [m.fast_form() for m in models]
         if any(f is None for f in forms):
             raise ParameterError("simulate_batch supports the built-in closures only")
-        stack = [np.array([f[k] for f in forms]) for k in range(7)]
+        stack = FastForm.stack(forms)
         phi0 = np.array([initial_profile(ics[i], grid, params[i].small_fraction) for i in idx])
         k_mean = np.array([params[i].small_fraction for i in idx])
         per = np.array([m.t_hat_per_t_diff for m in models])

@@ -15,16 +15,21 @@ The right-hand side and Jacobian here are the same finite-volume formulas as
 :class:`~granmix.model.SegregationModel` (a test holds them equal to round-off), written for
 closures of the form f = F(z) (1 - chi_s phi)^2 [w0 + w1 (1 - phi)], D = D(z) (1 - chi_d phi)^2,
 with the model's upwind weights theta_f, which covers every registry closure
-(``Closure.fast_form``). Compiled with numba (numpy error
-model: every division is guarded here; fused multiply-add allowed); cases of a batch run in
-parallel threads.
+(``Closure.fast_form``); the Python functions here take that form as one
+:class:`~granmix.model.FastForm` and pass its fields to the kernels. Compiled with numba (numpy
+error model: every division is guarded here; fused multiply-add allowed); cases of a batch run
+in parallel threads.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numba
 import numpy as np
 from numba import njit, prange
+
+from ..model import FastForm
 
 __all__ = ["integrate_one", "integrate_batch", "rhs_compiled", "jacobian_compiled", "STATUS"]
 
@@ -264,27 +269,30 @@ def _integrate(
         H *= min(4.0, max(0.2, 0.9 * (0.5 / max(err, 1e-10)) ** (1.0 / _K)))
 
 
-def integrate_one(phi0, form, k_mean, t_end, t_max, rtol, atol, steady_tol, rate_scale, max_steps):
+def integrate_one(
+    phi0: np.ndarray,
+    form: FastForm,
+    k_mean: float,
+    t_end: float,
+    t_max: float,
+    rtol: float,
+    atol: float,
+    steady_tol: float,
+    rate_scale: float,
+    max_steps: int,
+) -> dict:
     """One case; stores the state and rhs at every step end (for dense output).
 
-    ``form`` is (a_s, a_d, theta, chi_s, chi_d, w0, w1) of the nondimensional closure on the
-    interior faces (``SegregationModel.fast_form``);
+    ``form`` is the model on the interior faces (``SegregationModel.fast_form``);
     ``t_end <= 0`` runs to steady state. Returns a dict of arrays.
     """
     n = phi0.size
     cap = int(max_steps) + 2
     t_rec, s_rec, ds_rec = np.empty(cap), np.empty(cap), np.empty((cap, 2))
     y_rec, f_rec = np.empty((cap, n)), np.empty((cap, n))
-    a_s, a_d, theta, chi_s, chi_d, w0, w1 = form
     status, n_steps, n_rhs, t, y = _integrate(
         np.ascontiguousarray(phi0, dtype=np.float64),
-        a_s,
-        a_d,
-        theta,
-        chi_s,
-        chi_d,
-        w0,
-        w1,
+        *form,  # a_s, a_d, theta, chi_s, chi_d, w0, w1: the kernels' order
         k_mean,
         t_end,
         t_max,
@@ -373,11 +381,22 @@ def _batch(
 
 
 def integrate_batch(
-    phi0, forms, k_mean, t_end, t_max, rtol, atol, steady_tol, rate_scale, max_steps
-):
+    phi0: np.ndarray,
+    forms: FastForm | Sequence[np.ndarray],
+    k_mean: np.ndarray,
+    t_end: np.ndarray,
+    t_max: float,
+    rtol: float,
+    atol: float,
+    steady_tol: float,
+    rate_scale: np.ndarray,
+    max_steps: int,
+) -> dict:
     """Many cases at once, in parallel threads; records (t, S, dS/dt) at the step ends only.
 
-    Arrays are stacked over cases (first axis). Returns a dict of arrays.
+    ``forms`` is a :class:`~granmix.model.FastForm` stacked over cases (:meth:`FastForm.stack`;
+    any sequence of its seven fields in order will do), as are the other arrays (first axis).
+    Returns a dict of arrays.
     """
     nc, n = phi0.shape
     cap = int(max_steps) + 2
@@ -387,20 +406,14 @@ def integrate_batch(
     n_steps = np.empty(nc, dtype=np.int64)
     n_rhs = np.empty(nc, dtype=np.int64)
     y_final = np.empty((nc, n))
-    a_s, a_d, theta, chi_s, chi_d, w0, w1 = forms
+    form = FastForm(*forms)
     # the threads take contiguous blocks of ``order``: interleave the cases so that neighbours
     # (which in a sweep tend to cost alike) go to different threads
     threads = numba.get_num_threads()
     order = np.concatenate([np.arange(t, nc, threads) for t in range(threads)]).astype(np.int64)
     _batch(
         np.ascontiguousarray(phi0),
-        a_s,
-        a_d,
-        theta,
-        chi_s,
-        chi_d,
-        w0,
-        w1,
+        *form,  # a_s, a_d, theta, chi_s, chi_d, w0, w1: the kernels' order
         k_mean,
         t_end,
         t_max,
@@ -430,42 +443,16 @@ def integrate_batch(
     }
 
 
-def rhs_compiled(phi, form):
+def rhs_compiled(phi: np.ndarray, form: FastForm) -> np.ndarray:
     """The compiled right-hand side (for tests against the reference model)."""
     out = np.empty_like(phi)
-    a_s, a_d, theta, chi_s, chi_d, w0, w1 = form
-    _rhs(
-        np.ascontiguousarray(phi, dtype=np.float64),
-        a_s,
-        a_d,
-        theta,
-        chi_s,
-        chi_d,
-        w0,
-        w1,
-        1.0 / phi.size,
-        out,
-    )
+    _rhs(np.ascontiguousarray(phi, dtype=np.float64), *form, 1.0 / phi.size, out)
     return out
 
 
-def jacobian_compiled(phi, form):
+def jacobian_compiled(phi: np.ndarray, form: FastForm) -> tuple[np.ndarray, ...]:
     """The compiled tridiagonal Jacobian bands (lower, main, upper), for tests."""
     n = phi.size
     lower, main, upper = np.empty(n - 1), np.empty(n), np.empty(n - 1)
-    a_s, a_d, theta, chi_s, chi_d, w0, w1 = form
-    _jacobian(
-        np.ascontiguousarray(phi, dtype=np.float64),
-        a_s,
-        a_d,
-        theta,
-        chi_s,
-        chi_d,
-        w0,
-        w1,
-        1.0 / n,
-        lower,
-        main,
-        upper,
-    )
+    _jacobian(np.ascontiguousarray(phi, dtype=np.float64), *form, 1.0 / n, lower, main, upper)
     return lower, main, upper

@@ -228,8 +228,9 @@ class SegregationModel:
 
 
 def static_cells(model: SegregationModel) -> int:
-    """Cells at the base that never move: every face below them has zero shear rate
-    (``shear=mu_i`` below its yield surface); 0 when the whole layer flows."""
-    gdot = model.closure.shear_rate(model.grid.interior_faces)
-    moving = np.flatnonzero(gdot > 0)
-    return int(moving[0]) if moving.size else model.grid.nz
+    """Cells at the base that never move: every face below them lies in the static base of the
+    shear profile (:attr:`~granmix.profiles.ShearProfile.z_static`, e.g. ``shear=mu_i`` below
+    its yield surface); 0 when the whole layer flows, nz when no interior face moves."""
+    faces = model.grid.interior_faces
+    still = int(np.searchsorted(faces, model.closure.shear_profile.z_static, side="right"))
+    return model.grid.nz if still == faces.size else still

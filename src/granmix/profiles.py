@@ -17,10 +17,13 @@ Pressure models (``Parameters.pressure``)
         :class:`~granmix.model.SegregationModel` for what the top cells do.
 
 Every segregation velocity of the registry scales as 1/p or not at all, so the local Peclet
-number factorises as Pe(phi, z) = kappa(phi) pi(z_hat)^m with pi = p0/p; :meth:`PressureProfile.pi`
-and its integral :meth:`PressureProfile.Pi` are what the exact steady states need.
+number factorises as Pe(phi, z) = kappa(phi) pi(z_hat)^m with pi = p0/p; :class:`DepthFactor`
+(pi, its derivatives and its integral Pi, for one case or many) is what the exact steady states
+need, and :attr:`PressureProfile.depth` is the pressure profile's.
 
-Shear-rate models (``Parameters.shear``); each satisfies int_0^h gdot dz = u0
+Shear-rate models (``Parameters.shear``); each satisfies int_0^h gdot dz = u0, and each says where
+the grains do not move: :attr:`ShearProfile.z_static` (the top of a static base, 0 if none) and
+:attr:`ShearProfile.flows_above_base` (False where the shear rate vanishes inside the layer)
     ``uniform``
         gdot = u0/h (the paper).
     ``band``
@@ -39,7 +42,8 @@ the same thing for every profile and a slower profile shows up as a longer time 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +53,7 @@ from scipy.optimize import brentq
 from .params import ParameterError, Parameters
 
 __all__ = [
+    "DepthFactor",
     "PressureProfile",
     "ShearProfile",
     "UniformShear",
@@ -66,6 +71,67 @@ ShearData = ArrayLike | Callable[[Array], ArrayLike]
 
 
 # ---------------------------------------------------------------------------- pressure
+@dataclass(frozen=True)
+class DepthFactor:
+    r"""pi(z_hat) = p0/p = 1/q for a linear pressure q = c0 + c1 (1 - z_hat), and its integral.
+
+    The z-factor of Pe(phi, z) = kappa(phi) pi(z)^m (eq. (Pe(z)) for lithostatic pressure); a
+    closure whose f_sl ignores pressure (m = 0) has the uniform factor c0 = 1, c1 = 0. ``c0`` and
+    ``c1`` are arrays: 0-d for one case, or one value per case (first axis) for many, which
+    broadcast against the heights.
+    """
+
+    c0: NDArray[np.float64]
+    c1: NDArray[np.float64]
+
+    @classmethod
+    def uniform(cls) -> DepthFactor:
+        """pi = 1 everywhere (uniform pressure, or a closure with m = 0)."""
+        return cls(np.array(1.0), np.array(0.0))
+
+    @classmethod
+    def stack(cls, factors: Sequence[DepthFactor]) -> DepthFactor:
+        """Many cases in one (first axis = cases)."""
+        return cls(np.array([f.c0 for f in factors]), np.array([f.c1 for f in factors]))
+
+    def take(self, index: ArrayLike) -> DepthFactor:
+        """The cases at ``index`` (of a stacked factor; any shape, to broadcast with heights)."""
+        return DepthFactor(self.c0[index], self.c1[index])
+
+    @property
+    def is_uniform(self) -> bool:
+        """True when pi = 1 (every case)."""
+        return float(self.c1) == 0.0 if np.ndim(self.c1) == 0 else not np.any(self.c1)
+
+    @property
+    def is_bounded(self) -> bool:
+        """True when p > 0 at the top (every case), so pi and Pi are finite on [0, 1]."""
+        return bool(np.all(self.c0 > 0.0))
+
+    def pi(self, z_hat: ArrayLike) -> Array:
+        """pi = 1/q (``inf`` where q = 0: the top under lithostatic pressure)."""
+        q = self.c0 + self.c1 * (1.0 - np.asarray(z_hat, dtype=float))
+        with np.errstate(divide="ignore"):
+            return np.where(q > 0.0, 1.0 / np.where(q > 0.0, q, 1.0), np.inf)
+
+    def pi_derivatives(self, z_hat: ArrayLike) -> tuple[Array, Array, Array]:
+        """(pi, d pi/dz_hat, d2 pi/dz_hat2); q is linear, so pi' = c1 pi^2, pi'' = 2 c1^2 pi^3."""
+        p = self.pi(z_hat)
+        return p, self.c1 * p**2, 2.0 * self.c1**2 * p**3
+
+    def Pi(self, z_hat: ArrayLike) -> Array:
+        """Pi(z_hat) = int_0^z_hat pi dz' = ln(q(0)/q(z_hat))/c1 (z_hat itself where c1 = 0;
+        ``inf`` where q = 0)."""
+        z = np.asarray(z_hat, dtype=float)
+        c0, c1 = self.c0, self.c1
+        if not np.ndim(c1) and c1 == 0.0:
+            return np.broadcast_to(z, np.broadcast(z, c0).shape).copy()
+        q0, q = c0 + c1, c0 + c1 * (1.0 - z)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lin = (np.log(q0) - np.log(np.where(q > 0, q, 1.0))) / np.where(c1 != 0.0, c1, 1.0)
+        return np.where(c1 == 0.0, z, np.where(q > 0.0, lin, np.inf))
+
+
 class PressureProfile:
     """p(z_hat) [Pa] of one of :data:`~granmix.params.PRESSURES`.
 
@@ -83,11 +149,18 @@ class PressureProfile:
             "overburden": (1.0, self.beta),
             "lithostatic": (0.0, self.beta),
         }[self.name]
+        #: pi = p0/p and its integral (:class:`DepthFactor`)
+        self.depth = DepthFactor(np.array(self._c0), np.array(self._c1))
 
     @property
     def singular_top(self) -> bool:
         """True when p = 0 at the top (lithostatic): Pe is unbounded there."""
         return self._c0 == 0.0
+
+    @property
+    def is_uniform(self) -> bool:
+        """True when p = p0 everywhere."""
+        return self._c1 == 0.0
 
     def __call__(self, z_hat: ArrayLike) -> Array:
         """p(z_hat) [Pa]."""
@@ -96,24 +169,15 @@ class PressureProfile:
 
     def pi(self, z_hat: ArrayLike) -> Array:
         """pi = p0 / p(z_hat) [-] (``inf`` at the top for lithostatic pressure)."""
-        q = self(z_hat) / self.p0
-        with np.errstate(divide="ignore"):
-            return np.where(q > 0.0, 1.0 / np.where(q > 0.0, q, 1.0), np.inf)
+        return self.depth.pi(z_hat)
 
     def pi_derivatives(self, z_hat: ArrayLike) -> tuple[Array, Array, Array]:
-        """(pi, d pi/dz_hat, d2 pi/dz_hat2); q is linear, so pi' = c1 pi^2, pi'' = 2 c1^2 pi^3."""
-        p = self.pi(z_hat)
-        return p, self._c1 * p**2, 2.0 * self._c1**2 * p**3
+        """(pi, d pi/dz_hat, d2 pi/dz_hat2) (:meth:`DepthFactor.pi_derivatives`)."""
+        return self.depth.pi_derivatives(z_hat)
 
     def Pi(self, z_hat: ArrayLike) -> Array:
         """Pi(z_hat) = int_0^z_hat pi dz' (``inf`` at the top for lithostatic pressure)."""
-        z = np.asarray(z_hat, dtype=float)
-        c0, c1 = self._c0, self._c1
-        if c1 == 0.0:
-            return z.copy()
-        q0, q = c0 + c1, c0 + c1 * (1.0 - z)
-        with np.errstate(divide="ignore"):
-            return np.where(q > 0.0, (np.log(q0) - np.log(np.where(q > 0, q, 1.0))) / c1, np.inf)
+        return self.depth.Pi(z_hat)
 
 
 def make_pressure(params: Parameters) -> PressureProfile:
@@ -123,7 +187,12 @@ def make_pressure(params: Parameters) -> PressureProfile:
 
 # ---------------------------------------------------------------------------- shear rate
 class ShearProfile:
-    """gdot(z_hat) [s-1] with int_0^h gdot dz = u0."""
+    """gdot(z_hat) [s-1] with int_0^h gdot dz = u0.
+
+    Where the grains move: gdot = 0 on [0, :attr:`z_static`] (a static base, which keeps its
+    initial state; 0 when the grains move right down to the base) and, where
+    :attr:`flows_above_base`, gdot > 0 everywhere above it.
+    """
 
     name = "uniform"
 
@@ -132,6 +201,22 @@ class ShearProfile:
 
     def __call__(self, z_hat: ArrayLike) -> Array:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    @property
+    def z_static(self) -> float:
+        """Top z_hat of the static base (gdot = 0 below it); 0 when the whole base moves."""
+        return 0.0
+
+    @property
+    def has_static_base(self) -> bool:
+        """True when a layer at the base never moves (:attr:`z_static` > 0)."""
+        return self.z_static > 0.0
+
+    @property
+    def flows_above_base(self) -> bool:
+        """True when gdot > 0 everywhere in (z_static, 1): no still band inside the layer that
+        would split it into parts that each keep their own mass."""
+        return True
 
     def describe(self) -> dict[str, float]:
         """Scalars that characterise the profile (stored as file attributes)."""
@@ -253,6 +338,43 @@ class UserShear(ShearProfile):
             )
         #: factor applied to the data so that int_0^h gdot dz = u0
         self.scale = params.u0 / integral
+        self._z_static, self._flows = self._where_still()
+
+    def _where_still(self) -> tuple[float, bool]:
+        """(z_static, flows_above_base) of the data: gdot = 0 on [0, z_static] and, where the
+        second is True, gdot > 0 at every sample height in (z_static, 1).
+
+        Array data are linear between the samples, so their zeros are found exactly; a function
+        is sampled at 2049 heights and the top of a static base refined by bisection."""
+        h = self.params.layer_height
+        if self._func is None:
+            z_hat, g = self._z / h, self._g
+        else:
+            z_hat = np.linspace(0.0, 1.0, 2049)
+            g = self._eval_func(z_hat * h)
+        first = int(np.flatnonzero(g > 0)[0])  # the integral is positive, so one is
+        if first == 0:
+            z_s = 0.0
+        elif self._func is None:
+            z_s = float(np.clip(z_hat[first - 1], 0.0, 1.0))
+        else:
+            lo, hi = float(z_hat[first - 1]), float(z_hat[first])
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if self._eval_func(np.array([mid * h]))[0] > 0 else (mid, hi)
+            z_s = lo
+        inside = (z_hat > z_s) & (z_hat < 1.0)
+        return z_s, bool(np.all(g[inside] > 0))
+
+    @property
+    def z_static(self) -> float:
+        """Top of the heights at the base where the data are zero (0 if gdot(0) > 0)."""
+        return self._z_static
+
+    @property
+    def flows_above_base(self) -> bool:
+        """False when the data vanish at a height inside (z_static, 1): a still band."""
+        return self._flows
 
     def _eval_func(self, z: Array) -> Array:
         assert self._func is not None
@@ -325,7 +447,7 @@ class MuIShear(ShearProfile):
         self.dbar = (1.0 - params.chi_d * params.small_fraction) * params.d_large
         p_top = float(pressure(1.0))
         target = params.u0 / params.layer_height  # the mean of gdot over z_hat
-        if pressure.name == "uniform":
+        if pressure.is_uniform:
             # mu, I and gdot are uniform: I = gdot dbar / sqrt(p/rho), tau = mu(I) p0
             inertial = target * self.dbar / math.sqrt(p_top / params.rho_grain)
             mu = params.mu1 + (params.mu2 - params.mu1) / (1.0 + params.I0 / inertial)
@@ -351,6 +473,11 @@ class MuIShear(ShearProfile):
         self.tau = params.mu2 * p_top - gap
         #: the yield surface z_hat (below it mu <= mu1 and nothing flows); 0 if all flows
         self.z_yield = self._yield(self.tau)
+
+    @property
+    def z_static(self) -> float:
+        """The yield surface z_y: below it mu <= mu1 and nothing flows."""
+        return self.z_yield
 
     def _yield(self, tau: float) -> float:
         # p(z_y) = tau / mu1 on the linear profile p = p0 (c0 + c1 (1 - z))

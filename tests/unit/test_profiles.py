@@ -374,6 +374,45 @@ def test_mu_i_yield_on_a_face_converges_at_second_order():
     assert np.all(orders >= 1.9), (errs, orders)
 
 
+# ------------------------------------------------------------------ where the grains never move
+@pytest.mark.parametrize(
+    "data, z_static, flows",
+    [
+        ([1.0, 2.0, 3.0], 0.0, True),  # moves everywhere
+        ([0.0, 1.0, 2.0], 0.0, True),  # zero only at the wall z = 0: nothing is static
+        ([0.0, 0.0, 0.0, 1.0, 2.0], 0.5, True),  # a static base below h/2
+        ([[0.0, 0.0], [0.3 * H, 0.0], [0.31 * H, 1.0], [H, 2.0]], 0.3, True),
+        ([[0.0, 1.0], [0.4 * H, 1.0], [0.45 * H, 0.0], [0.6 * H, 1.0], [H, 1.0]], 0.0, False),
+        ([2.0, 1.0, 0.0], 0.0, True),  # zero only at the top wall
+        ([1.0, 0.0, 1.0, 1.0], 0.0, False),  # a still height inside the layer
+        (lambda z: np.maximum(z - 0.25 * H, 0.0), 0.25, True),  # found by bisection
+        (lambda z: np.where(np.abs(z - 0.5 * H) < 0.05 * H, 0.0, 1.0), 0.0, False),  # a band
+    ],
+)
+def test_user_profile_says_where_it_is_static(data, z_static, flows):
+    s = make_shear(BASE.replace(shear="profile"), data=data)
+    assert s.z_static == pytest.approx(z_static, abs=1e-12)
+    assert s.has_static_base == (z_static > 0) and s.flows_above_base == flows
+    z = np.linspace(0.0, 1.0, 2001)
+    g = s(z)
+    assert np.all(g[z < s.z_static] == 0.0)
+    if flows:
+        assert np.all(g[(z > s.z_static + 1e-9) & (z < 1.0)] > 0.0)
+
+
+def test_static_base_is_one_definition_for_every_profile():
+    # the model's static cells are the cells under the profile's z_static, whatever the profile
+    # (mu_i below its yield surface, or user data that vanish below a height)
+    nz = 50
+    mu = simulate(MU_I, ic="mixed", nz=nz)
+    assert mu.static_cells == math.floor(mu.model.closure.shear_profile.z_static * nz) > 0
+    data = [[0.0, 0.0], [0.3 * H, 0.0], [0.31 * H, 1.0], [H, 2.0]]
+    user = simulate(BASE.replace(shear="profile"), ic="mixed", nz=nz, shear_profile=data)
+    assert user.static_cells == 15  # the face at z_hat = 0.3 is still: gdot(0.3 h) = 0
+    gdot = user.model.closure.shear_rate(user.grid.interior_faces)
+    assert np.all(gdot[: user.static_cells] == 0.0) and np.all(gdot[user.static_cells :] > 0.0)
+
+
 # ------------------------------------------------------------------ 4. lithostatic top
 @pytest.mark.parametrize("closure", ["trewhela2021", "constant"])
 def test_lithostatic_top(closure):

@@ -182,7 +182,7 @@ def run(
             "see README: Beyond the paper)"
         )
     if result.static_cells:
-        z_y = result.model.closure.shear_profile.z_yield
+        z_y = result.model.closure.shear_profile.z_static
         click.echo(f"  static cells    {result.static_cells} (no flow below z_hat = {z_y:.4g})")
     if out is not None:
         write_netcdf(ds, out)  # atomic; creates the folder
@@ -215,13 +215,13 @@ def theory_cmd(size_ratio, params, config) -> None:
         s_exact = 0.0 if exact is None else exact.S_inf
         d_exact = 1.0 if exact is None else exact.mixing_layer()[2]
     except ValueError:  # a static base (shear=mu_i): it keeps the initial state
-        z_y = closure.shear_profile.z_yield
+        z_y = closure.shear_profile.z_static
         click.echo(
-            f"note: shear=mu_i leaves a static base below z_hat = {z_y:.4g} that keeps its initial "
-            "state, so the exact steady values depend on the start: see granmix run"
+            f"note: shear={p.shear} leaves a static base below z_hat = {z_y:.4g} that keeps its "
+            "initial state, so the exact steady values depend on the start: see granmix run"
         )
         s_exact = d_exact = float("nan")
-    rc_note = "eq. (Rc)" if p.closure in ("trewhela2021", "constant") else "Pe(K; R_c) = Pe_c"
+    rc_note = "eq. (Rc)" if closure.follows_eq_peclet else "Pe(K; R_c) = Pe_c"
     rows = [
         ("size_ratio", p.size_ratio, "R_d"),
         ("h", p.layer_height, "layer height [m]"),

@@ -18,8 +18,16 @@ states for every pressure and shear profile.
 Reference scales: f_ref and D_ref (which define t_hat = t f_ref/h and t_D = t D_ref/h^2) are the
 closure at phi_s = K with p = p0 and gdot = u0/h, whatever the profiles.
 
+A closure says what it can do: :meth:`Closure.peclet_form` (kappa and the steady antiderivative G
+in a form the exact solver stacks over cases; :class:`LinearPeclet` for Pe = a + b (1 - phi),
+whose steady state is closed form), :meth:`Closure.depth_form` (pi^m), the properties
+:attr:`~Closure.segregates`, :attr:`~Closure.has_exact_steady_state`,
+:attr:`~Closure.has_closed_form_steady_state` and :attr:`~Closure.follows_eq_peclet`, and
+:meth:`Closure.fast_form` (the compiled engine's form, or None). Nothing dispatches on names.
+
 The registry (:data:`CLOSURE_REGISTRY`) is the list every test runs over; a new closure is a small
-subclass with ``_velocity``, ``_diffusivity``, ``fast_form`` and ``steady_G``.
+subclass with ``_velocity``, ``_diffusivity``, ``fast_form`` and ``steady_G`` (or
+``_peclet_form``).
 
 This module is the one place where the physics formulas of Section 2 live.
 """
@@ -27,17 +35,30 @@ This module is the one place where the physics formulas of Section 2 live.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.special import expit
 
 from .params import Parameters
-from .profiles import PressureProfile, ShearData, ShearProfile, make_pressure, make_shear
+from .profiles import (
+    DepthFactor,
+    PressureProfile,
+    ShearData,
+    ShearProfile,
+    make_pressure,
+    make_shear,
+)
 
 __all__ = [
     "peclet_prefactor",
     "FastClosure",
+    "PecletForm",
+    "LinearPeclet",
+    "SchlickPeclet",
     "Closure",
     "Trewhela2021",
     "ConstantClosure",
@@ -69,6 +90,195 @@ class FastClosure(NamedTuple):
     w1: float
 
 
+# ------------------------------------------------------------------ Peclet forms
+def _log_phi(u: Array) -> tuple[Array, Array]:
+    """(ln phi, phi) at u = logit(phi), from one exp and one log1p (no overflow for any u)."""
+    e = np.exp(-np.abs(u))
+    return np.minimum(u, 0.0) - np.log1p(e), np.where(u >= 0, 1.0, e) / (1.0 + e)
+
+
+class PecletForm(ABC):
+    r"""kappa(phi) of Pe = kappa(phi) pi(z)^m and the steady antiderivative G, for one case or many.
+
+    At steady state the zero-flux condition is d phi/dz = -pi^m kappa(phi) phi (1 - phi), so
+    with u = logit(phi), du/dz = -pi^m kappa and the profile is G(u) = z0 - Pi(z) with
+
+    .. math::  G(u) = \int \frac{du}{\kappa(\phi(u))}, \qquad \frac{dG}{du} = \frac{1}{\kappa}.
+
+    The parameters of a form are arrays, 0-d for one case or one value per case (first axis);
+    :meth:`take` picks cases (with any index shape, to broadcast against the arguments) and
+    :meth:`stack` joins forms with equal :attr:`stack_key`.
+    """
+
+    #: kappa = a + b (1 - phi): the steady mass, S_inf and mixing-layer edges are closed forms
+    closed_form: ClassVar[bool] = False
+    #: kappa is monotone in phi, so G is convex or concave in u and plain Newton converges from
+    #: any start (otherwise the exact solver damps its steps)
+    monotone: ClassVar[bool] = True
+
+    @abstractmethod
+    def G(self, u: Array) -> Array:
+        """G(u), u = logit(phi)."""
+
+    @abstractmethod
+    def kappa(self, phi: ArrayLike) -> Array:
+        """kappa(phi) = h f_sl / D_sl at p = p0."""
+
+    def G_kappa(self, u: Array) -> tuple[Array, Array]:
+        """(G(u), kappa(phi(u))): a Newton step for G(u) = w is (G - w) kappa."""
+        return self.G(u), self.kappa(expit(u))
+
+    def kappa_derivatives(self, phi: Array) -> tuple[Array, Array, Array]:
+        """(kappa, dkappa/dphi, d2kappa/dphi2) (default: central differences, h = 1e-4)."""
+        h = 1e-4
+        k, up, down = self.kappa(phi), self.kappa(phi + h), self.kappa(phi - h)
+        return k, (up - down) / (2 * h), (up - 2 * k + down) / h**2
+
+    def kappa_max(self) -> Array:
+        """max of kappa over phi in [0, 1] (sampled at 33 points; kappa is monotone for the
+        registry, so the ends are the extremes)."""
+        phi = np.linspace(0.0, 1.0, 33).reshape((33,) + (1,) * np.ndim(self.kappa(0.5)))
+        return np.max(self.kappa(phi), axis=0)
+
+    @abstractmethod
+    def take(self, index: ArrayLike) -> PecletForm:
+        """The cases at ``index`` of a stacked form."""
+
+    @classmethod
+    @abstractmethod
+    def stack(cls, forms: Sequence[PecletForm]) -> PecletForm:
+        """Many cases in one (first axis = cases); all of ``forms`` share :attr:`stack_key`."""
+
+    @property
+    def stack_key(self) -> object:
+        """Forms with equal keys can be stacked into one."""
+        return type(self)
+
+
+@dataclass(frozen=True)
+class LinearPeclet(PecletForm):
+    r"""kappa(phi) = a + b (1 - phi), c = a + b = kappa(0): eq. (Peclet) at p = p0, with
+    a = P0 (R_d - 1) and b = P0 E (R_d - 1)^2 (b = 0 for the constant closure).
+
+    Its steady state at uniform pressure is closed form (:mod:`granmix.exact.steady`).
+    """
+
+    a: Array
+    b: Array
+    closed_form: ClassVar[bool] = True
+
+    def G(self, u: Array) -> Array:
+        r"""The steady antiderivative, the logit of eq. (phisan) with the E feedback:
+
+        .. math::  G = \frac{\ln\phi}{c} - \frac{\ln(1-\phi)}{a} + \frac{b}{ac}\ln(c - b\phi)
+                 = \frac{u}{a} + \frac{b}{ac}\left[\ln(c - b\phi) - \ln\phi\right],
+
+        which is u/a when b = 0 (then Pe is constant and the profile is eq. (phisan)). dG/du
+        lies in [1/c, 1/a] and G is convex in u.
+        """
+        return self.G_kappa(u)[0]
+
+    def G_kappa(self, u: Array) -> tuple[Array, Array]:
+        a, b = self.a, self.b
+        c = a + b
+        log_phi, phi = _log_phi(u)
+        kap = c - b * phi
+        return u * (1.0 / a) + (b / (a * c)) * (np.log(kap) - log_phi), kap
+
+    def kappa(self, phi: ArrayLike) -> Array:
+        return self.a + self.b * (1.0 - np.asarray(phi, dtype=float))
+
+    def kappa_derivatives(self, phi: Array) -> tuple[Array, Array, Array]:
+        k = self.kappa(phi)
+        return k, np.broadcast_to(-self.b, k.shape), np.zeros_like(k)
+
+    def kappa_max(self) -> Array:
+        return np.maximum(self.a, self.a + self.b)
+
+    def mass_antiderivative(self, u: Array) -> Array:
+        r"""H(u) = (1/a) ln[(c - b phi)/(1 - phi)]: int phi dz = H(u(0)) - H(u(1))."""
+        return (np.log(self.a + self.b - self.b * expit(u)) + np.logaddexp(0.0, u)) / self.a
+
+    def mixed_integral(self, phi0: Array, phi1: Array) -> Array:
+        r"""int_0^1 phi (1 - phi) dz = (1/b) ln[(c - b phi1)/(c - b phi0)] between the wall values
+        phi0 = phi(0), phi1 = phi(1) (because phi' = -kappa phi (1 - phi)), written without
+        cancellation as (phi0 - phi1)/(c - b phi0) ln(1 + x)/x, x = b (phi0 - phi1)/(c - b phi0)
+        (= (phi0 - phi1)/a when b = 0, the logistic)."""
+        den = self.a + self.b - self.b * phi0
+        x = self.b * (phi0 - phi1) / den
+        ratio = np.where(np.abs(x) < 1e-12, 1.0, np.log1p(x) / np.where(x == 0, 1.0, x))
+        return (phi0 - phi1) / den * ratio
+
+    def take(self, index: ArrayLike) -> LinearPeclet:
+        return LinearPeclet(self.a[index], self.b[index])
+
+    @classmethod
+    def stack(cls, forms: Sequence[PecletForm]) -> LinearPeclet:
+        return cls(np.array([f.a for f in forms]), np.array([f.b for f in forms]))  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True)
+class SchlickPeclet(PecletForm):
+    r"""kappa(phi) = P / (1 - chi phi)^2 with P = h C_s d_s ln(R_d)/(A d_l^2) and chi = chi_d."""
+
+    P: Array
+    chi: Array
+
+    def G(self, u: Array) -> Array:
+        r"""1/kappa = (1 - chi phi)^2/P and (1 - chi phi)^2/(phi (1 - phi)) = 1/phi
+        + (1 - chi)^2/(1 - phi) - chi^2, so
+
+        .. math::  G = [\ln\phi - (1 - \chi)^2 \ln(1 - \phi) - \chi^2 \phi] / P.
+        """
+        log_phi, phi = _log_phi(u)
+        chi = self.chi
+        return (log_phi - (1.0 - chi) ** 2 * (log_phi - u) - chi**2 * phi) / self.P
+
+    def kappa(self, phi: ArrayLike) -> Array:
+        return self.P / (1.0 - self.chi * np.asarray(phi, dtype=float)) ** 2
+
+    def kappa_derivatives(self, phi: Array) -> tuple[Array, Array, Array]:
+        inv = 1.0 / (1.0 - self.chi * phi)
+        k = self.P * inv**2
+        return k, 2.0 * self.chi * k * inv, 6.0 * self.chi**2 * k * inv**2
+
+    def take(self, index: ArrayLike) -> SchlickPeclet:
+        return SchlickPeclet(self.P[index], self.chi[index])
+
+    @classmethod
+    def stack(cls, forms: Sequence[PecletForm]) -> SchlickPeclet:
+        return cls(np.array([f.P for f in forms]), np.array([f.chi for f in forms]))  # type: ignore[attr-defined]
+
+
+class ClosurePeclet(PecletForm):
+    """A closure's own ``kappa`` and ``steady_G`` as a form of one case (a closure that gives no
+    stackable form of its own); the exact solver damps its Newton steps."""
+
+    monotone: ClassVar[bool] = False
+
+    def __init__(self, closure: Closure) -> None:
+        self.closure = closure
+
+    def G(self, u: Array) -> Array:
+        return self.closure.steady_G(u)
+
+    def kappa(self, phi: ArrayLike) -> Array:
+        return self.closure.kappa(phi)
+
+    def take(self, index: ArrayLike) -> ClosurePeclet:
+        return self
+
+    @classmethod
+    def stack(cls, forms: Sequence[PecletForm]) -> PecletForm:
+        if len(forms) != 1:
+            raise ValueError("a closure's own form holds one case")
+        return forms[0]
+
+    @property
+    def stack_key(self) -> object:
+        return id(self.closure)
+
+
 class Closure(ABC):
     """Base class: f_sl(phi, z) [m s-1] and D_sl(phi, z) [m2 s-1] with their phi-derivatives.
 
@@ -83,8 +293,9 @@ class Closure(ABC):
     name: ClassVar[str]
     #: Pe scales as (p0/p)^pressure_exponent (1: f_sl ~ 1/p; 0: no pressure dependence)
     pressure_exponent: ClassVar[int] = 1
-    #: True when, at uniform pressure, Pe(phi) = a + b (1 - phi) (see :meth:`peclet_coefficients`).
-    exact_steady_state: ClassVar[bool] = True
+    #: True when Pe(phi = K) at p = p0 is eq. (Peclet), P0 [(R_d - 1) + E (1 - K)(R_d - 1)^2], so
+    #: that the critical size ratio solves the quadratic eq. (Rc)
+    follows_eq_peclet: ClassVar[bool] = False
 
     def __init__(self, params: Parameters, shear_profile: ShearData | None = None) -> None:
         self.params = params
@@ -146,6 +357,52 @@ class Closure(ABC):
         d, _ = self._diffusivity(phi, 1.0)
         return self.params.layer_height * f / d
 
+    def peclet_form(self) -> PecletForm:
+        """kappa and G as a :class:`PecletForm` (made once per closure by :meth:`_peclet_form`;
+        the default is the closure's own ``kappa`` and ``steady_G``, one case)."""
+        form = self.__dict__.get("_form")
+        if form is None:
+            form = self.__dict__["_form"] = self._peclet_form()
+        return form
+
+    def _peclet_form(self) -> PecletForm:
+        return ClosurePeclet(self)
+
+    def depth_form(self) -> DepthFactor:
+        """pi(z)^m as a :class:`~granmix.profiles.DepthFactor`: the pressure profile's pi for
+        m = 1, uniform for m = 0."""
+        if self.pressure_exponent == 0:
+            return DepthFactor.uniform()
+        if self.pressure_exponent == 1:
+            return self.pressure_profile.depth
+        raise NotImplementedError(
+            f"closure {self.name!r}: Pe ~ pi^{self.pressure_exponent} has no steady depth form"
+        )
+
+    @property
+    def segregates(self) -> bool:
+        """False when Pe = 0 for every phi (R_d = 1): nothing segregates, phi_s = K for ever."""
+        return self.kappa_max() > 0.0
+
+    @property
+    def has_exact_steady_state(self) -> bool:
+        """True when the grains flow on one interval [z_static, 1], so that zero flux there and
+        the mass it holds fix the steady state; False where the shear rate vanishes inside it
+        (each flowing part would keep its own mass)."""
+        return self.shear_profile.flows_above_base
+
+    @property
+    def has_closed_form_steady_state(self) -> bool:
+        """True when the steady state is closed form: kappa = a + b (1 - phi)
+        (:class:`LinearPeclet`) with pi^m = 1 and the whole layer flowing."""
+        shear = self.shear_profile
+        return (
+            self.peclet_form().closed_form
+            and self.depth_form().is_uniform
+            and shear.flows_above_base
+            and not shear.has_static_base
+        )
+
     def depth_factor(self, z_hat: ArrayLike) -> Array:
         """The z-factor of Pe, pi(z_hat)^m with pi = p0/p (``inf`` where p = 0)."""
         if self.pressure_exponent == 0:
@@ -159,17 +416,21 @@ class Closure(ABC):
 
     def depth_integral(self, z_hat: ArrayLike) -> Array:
         """int_0^z_hat of :meth:`depth_factor` (the steady state's height coordinate)."""
-        if self.pressure_exponent == 0:
-            return np.asarray(z_hat, dtype=float).copy()
-        return self.pressure_profile.Pi(z_hat)
+        return self.depth_form().Pi(z_hat)
 
     def peclet(self, phi: ArrayLike, z_hat: ArrayLike = 0.5) -> Array:
         """Local Peclet number Pe = h f_sl / D_sl = kappa(phi) pi(z)^m, eq. (Peclet)/(Pe(z))."""
         return self.kappa(phi) * self.depth_factor(z_hat)
 
-    @abstractmethod
     def steady_G(self, u: Array) -> Array:
-        """G(u) = int du / kappa(phi(u)), u = logit(phi): the steady state is G = z0 - Pi(z)."""
+        """G(u) = int du / kappa(phi(u)), u = logit(phi): the steady state is G = z0 - Pi(z).
+
+        A closure gives either this or a :meth:`_peclet_form` of its own (which then defines it).
+        """
+        form = self.peclet_form()
+        if isinstance(form, ClosurePeclet):
+            raise NotImplementedError(f"closure {self.name!r} gives neither steady_G nor a form")
+        return form.G(np.asarray(u, dtype=float))
 
     @property
     def f_ref(self) -> float:
@@ -188,17 +449,9 @@ class Closure(ABC):
         """The Peclet number reported for a run: eq. (Peclet) at phi_s = K and p = p0."""
         return float(self.kappa(np.array([self.params.small_fraction]))[0])
 
-    def peclet_coefficients(self) -> tuple[float, float]:
-        """(a, b) with kappa(phi) = a + b (1 - phi) (closures with ``exact_steady_state``)."""
-        pe0 = float(self.kappa(np.array([1.0]))[0])
-        pe1 = float(self.kappa(np.array([0.0]))[0])
-        b = pe1 - pe0
-        # a b of round-off size (E = 0) would make the exact state's polynomials ill-posed
-        return pe0, 0.0 if abs(b) <= 1e-12 * abs(pe0) else b
-
     def kappa_max(self) -> float:
-        """max of kappa over phi in [0, 1] (sampled; kappa is monotone for the registry)."""
-        return float(np.max(self.kappa(np.linspace(0.0, 1.0, 33))))
+        """max of kappa over phi in [0, 1] (:meth:`PecletForm.kappa_max`)."""
+        return float(self.peclet_form().kappa_max())
 
     def pe_max(self, nz: int = 0) -> float:
         """Largest local Peclet number over phi in [0, 1] and the interior faces of an nz grid
@@ -219,6 +472,7 @@ class Trewhela2021(Closure):
     """
 
     name = "trewhela2021"
+    follows_eq_peclet = True
 
     def _dbar(self, phi: Array) -> tuple[Array, float]:
         p = self.params
@@ -239,24 +493,19 @@ class Trewhela2021(Closure):
         return gd * dbar**2, 2.0 * gd * dbar * ddbar
 
     def kappa(self, phi: ArrayLike) -> Array:
-        a, b = self.peclet_coefficients()
-        return a + b * (1.0 - np.asarray(phi, dtype=float))
+        return self.peclet_form().kappa(phi)
 
     def peclet_coefficients(self) -> tuple[float, float]:
+        """(a, b) with kappa(phi) = a + b (1 - phi)."""
         # eq. (Peclet) at p = p0: Pe = P0 [(R_d-1) + E (R_d-1)^2 (1-phi)]; a test holds this
         # equal to the ratio h f_sl / D_sl of the general path
         p = self.params
         p0, r1 = peclet_prefactor(p), p.size_ratio - 1.0
         return p0 * r1, p0 * p.E * r1**2
 
-    def steady_G(self, u: Array) -> Array:
+    def _peclet_form(self) -> LinearPeclet:
         a, b = self.peclet_coefficients()
-        c = a + b
-        log_phi = -np.logaddexp(0.0, -u)
-        log_1mphi = -np.logaddexp(0.0, u)
-        if b == 0.0:
-            return u / a
-        return log_phi / c - log_1mphi / a + (b / (a * c)) * np.log(c - b * np.exp(log_phi))
+        return LinearPeclet(np.array(a), np.array(b))
 
     def fast_form(self, z_hat: ArrayLike) -> FastClosure | None:
         p = self.params
@@ -342,19 +591,12 @@ class Schlick2015(Closure):
         return gd * dbar**2, -2.0 * gd * dbar * p.chi_d * p.d_large
 
     def kappa(self, phi: ArrayLike) -> Array:
-        p = self.params
-        dbar = (1.0 - p.chi_d * np.asarray(phi, dtype=float)) * p.d_large
-        return p.layer_height * self._coefficient() / (p.A * dbar**2)
+        return self.peclet_form().kappa(phi)
 
-    def steady_G(self, u: Array) -> Array:
-        # 1/kappa = P^-1 (1 - chi phi)^2 and (1 - chi phi)^2 / (phi (1 - phi)) = 1/phi
-        # + (1 - chi)^2/(1 - phi) - chi^2, so G = [ln phi - (1-chi)^2 ln(1-phi) - chi^2 phi] / P
+    def _peclet_form(self) -> SchlickPeclet:
         p = self.params
         big = p.layer_height * self._coefficient() / (p.A * p.d_large**2)
-        chi = p.chi_d
-        log_phi = -np.logaddexp(0.0, -u)
-        log_1mphi = -np.logaddexp(0.0, u)
-        return (log_phi - (1.0 - chi) ** 2 * log_1mphi - chi**2 * np.exp(log_phi)) / big
+        return SchlickPeclet(np.array(big), np.array(p.chi_d))
 
     def fast_form(self, z_hat: ArrayLike) -> FastClosure | None:
         p = self.params

@@ -19,6 +19,7 @@ __all__ = [
     "degree_of_mixing",
     "variance_budget",
     "mixing_layer",
+    "edge_or_wall",
     "tau_max_mixing",
     "hermite",
     "hermite_eval",
@@ -77,17 +78,41 @@ def _vertex(y_m: float, y_0: float, y_p: float) -> float:
     return float(np.clip(0.5 * (y_m - y_p) / den, -0.5, 0.5))
 
 
+def edge_or_wall(
+    z_edge: ArrayLike, curv_edge: ArrayLike, z_wall: ArrayLike, curv_wall: ArrayLike
+) -> Array:
+    r"""The wall rule of the curvature method: a mixing-layer edge, or the wall.
+
+    Section 4 puts the edges of the mixing layer at the extrema of d2 phi/dz2 either side of the
+    steepest point (eq. (z1z2_mix)), so that delta_m = z2 - z1 (eq. (delta_m)). Where the
+    strongest extremum on a side is no stronger than the curvature at the wall, |phi''| grows
+    all the way to the wall: the layer reaches it, and the edge sits on the wall (so a layer that
+    spans the domain has delta_m = 1, eq. (delta_m) capped at Pe < Pe_c). The edge is kept only
+    where its |phi''| exceeds the wall's strictly; a side without an extremum (``curv_edge`` NaN
+    or -inf) gives the wall. Vectorised: any broadcastable shapes.
+
+    Parameters
+    ----------
+    z_edge, curv_edge
+        Height of the strongest extremum of phi'' on the side, and its |phi''|.
+    z_wall, curv_wall
+        Height of the wall (0 or 1, or the top of a static base) and |phi''| there (at the
+        sample next to the wall on a grid).
+    """
+    keep = np.asarray(curv_edge, dtype=float) > np.asarray(curv_wall, dtype=float)
+    return np.where(keep, z_edge, z_wall)
+
+
 def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, float]:
     """Mixing-layer edges and thickness by the curvature method of Section 4, eq. (delta_m).
 
     On cell averages on a uniform grid over z_hat in [0, 1]: the centre is the steepest point
     (largest |d phi/dz| on the faces); on each side the edge is the extremum of d2 phi/dz2 of
     largest magnitude, both refined to sub-cell accuracy with a parabola through three samples.
-    An edge whose extremum is not interior (it sits on the cell next to the wall) is placed on
-    that wall, so a layer spanning the domain has delta_m = 1; so is a profile whose steepest
-    face is next to a wall (a wall boundary layer rather than an interior interface). A flat
-    profile (max |grad| <
-    ``flat_tol``) is fully mixed: (0, 1, 1).
+    An edge no stronger than the curvature on the cell next to the wall is placed on that wall
+    (:func:`edge_or_wall`), so a layer spanning the domain has delta_m = 1; so is a profile
+    whose steepest face is next to a wall (a wall boundary layer rather than an interior
+    interface). A flat profile (max |grad| < ``flat_tol``) is fully mixed: (0, 1, 1).
 
     Returns
     -------
@@ -112,20 +137,18 @@ def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, 
     edges = []
     for side, wall in ((zc_cells < z_c, 0.0), (zc_cells > z_c, 1.0)):
         idx = np.flatnonzero(side)
-        if idx.size == 0:
+        if idx.size < 2:  # no sample between the centre and the one next to the wall
             edges.append(wall)
             continue
-        m = idx[int(np.argmax(np.abs(curv[idx])))]
-        wall_most = idx[0] if wall == 0.0 else idx[-1]
-        if m == wall_most:
-            edges.append(wall)
-            continue
+        wall_most, inner = (idx[0], idx[1:]) if wall == 0.0 else (idx[-1], idx[:-1])
+        m = inner[int(np.argmax(np.abs(curv[inner])))]
         if 0 < m < curv.size - 1:
             a = np.abs(curv[m - 1 : m + 2])
             off = _vertex(-a[0], -a[1], -a[2])
         else:
             off = 0.0
-        edges.append(float(np.clip(zc_cells[m] + off * dz, 0.0, 1.0)))
+        edge = float(np.clip(zc_cells[m] + off * dz, 0.0, 1.0))
+        edges.append(float(edge_or_wall(edge, abs(curv[m]), wall, abs(curv[wall_most]))))
     z1, z2 = edges
     return z1, z2, z2 - z1
 

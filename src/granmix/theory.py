@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import expit
 
-from .closures import peclet_prefactor
+from .closures import make_closure, peclet_prefactor
 from .params import Parameters
 
 __all__ = [
@@ -40,16 +40,16 @@ def critical_size_ratio(params: Parameters) -> tuple[float, float]:
 
     eq. (Rc) is written for K = 1/2 ("1/2 E"); here the factor is (1 - K), which reduces to it.
     Returns ``(R_c, R_c_negative)``. For a closure whose Pe(K) is not that quadratic in R_d - 1
-    (``schlick2015``) the root of Pe(K; R_c) = Pe_c is found numerically on (1, 100] and the
-    negative root is NaN (there is none).
+    (``Closure.follows_eq_peclet`` is False, e.g. ``schlick2015``) the root of
+    Pe(K; R_c) = Pe_c is found numerically on (1, 100] and the negative root is NaN (there is
+    none).
     """
-    if params.closure not in ("trewhela2021", "constant"):
+    params_pe = params.replace(shear="uniform")  # the shear rate cancels from Pe
+    if not make_closure(params_pe).follows_eq_peclet:
         from scipy.optimize import brentq
 
-        from .closures import make_closure
-
         def excess(r: float) -> float:
-            return make_closure(params.replace(size_ratio=r)).Pe - PE_CRITICAL
+            return make_closure(params_pe.replace(size_ratio=r)).Pe - PE_CRITICAL
 
         if excess(100.0) < 0:
             return float("nan"), float("nan")
@@ -134,3 +134,4 @@ def delta_m_lithostatic(params: Parameters, saturate: bool = True) -> float:
     """delta_m ~= 2 A Phi (1-K) ln(2+sqrt3) / (B (R_d-1)[1 + E (R_d-1)/2]), eq. (delta_m_Pe_eff)."""
     pe = peclet_effective_lithostatic(params)
     return float(delta_m_theory(pe, saturate)) if pe > 0 else 1.0
+

@@ -461,7 +461,8 @@ def check_models(factors: Sequence[int] = (1, 2)) -> list[Check]:
     For each pair, the unstable start is run to steady state on n0 x ``factors`` cells (n0 =
     :func:`~granmix.model.required_nz`, >= 250) and compared with the exact cell averages; the row
     is the measured order (>= 1.8 to pass, with mass drift <= 1e-12 and bounds to 1e-10 in the
-    same runs). R_d = 2, except R_d = 1.3 for ``schlick2015`` (whose Pe is ~944 at R_d = 2).
+    same runs). R_d = 2, except R_d = 1.3 where R_d = 2 needs more than 250 cells (``schlick2015``,
+    whose Pe is ~944 at R_d = 2).
     """
     from .closures import CLOSURE_REGISTRY
     from .model import required_nz
@@ -469,7 +470,7 @@ def check_models(factors: Sequence[int] = (1, 2)) -> list[Check]:
 
     checks = []
     for closure in CLOSURE_REGISTRY:
-        r = 1.3 if closure == "schlick2015" else 2.0
+        r = 2.0 if required_nz(Parameters(size_ratio=2.0, closure=closure)) <= 250 else 1.3
         for pressure in PRESSURES:
             start = time.perf_counter()
             p = Parameters(size_ratio=r, closure=closure, pressure=pressure)

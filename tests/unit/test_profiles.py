@@ -11,6 +11,7 @@ from scipy.optimize import brentq
 from granmix import Parameters, simulate
 from granmix.cli import main
 from granmix.closures import CLOSURE_REGISTRY, make_closure
+from granmix.exact.steady import SeparableSteadyState
 from granmix.model import required_nz
 from granmix.params import ParameterError
 from granmix.profiles import make_pressure, make_shear
@@ -411,6 +412,24 @@ def test_static_base_is_one_definition_for_every_profile():
     assert user.static_cells == 15  # the face at z_hat = 0.3 is still: gdot(0.3 h) = 0
     gdot = user.model.closure.shear_rate(user.grid.interior_faces)
     assert np.all(gdot[: user.static_cells] == 0.0) and np.all(gdot[user.static_cells :] > 0.0)
+
+
+def test_user_static_base_has_the_exact_state_of_a_static_base():
+    # user data that vanish below z_s = 0.3 leave a static base, as mu_i does: the exact steady
+    # state holds the initial mass above it (before, no exact state was given); z_s sits on a
+    # face of every grid here, so the flowing parts coincide and the order is 2 (measured 2.00)
+    data = [[0.0, 0.0], [0.3 * H, 0.0], [0.31 * H, 1.0], [H, 2.0]]
+    errs = []
+    for nz in (50, 100, 200):
+        run = simulate(BASE.replace(shear="profile"), ic="mixed", nz=nz, shear_profile=data)
+        assert run.steady and run.static_cells == round(0.3 * nz)
+        assert isinstance(run.exact, SeparableSteadyState) and run.exact.z_lo == 0.3
+        base = run.exact.cell_averages(nz)[: run.static_cells]
+        np.testing.assert_allclose(base, 0.5, rtol=0, atol=1e-15)  # the base keeps its start
+        errs.append(np.abs(run.phi_final - run.exact.cell_averages(nz)).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders >= 1.9), (errs, orders)
+    assert abs(run.S_inf - run.S_inf_exact) < 1e-4
 
 
 # ------------------------------------------------------------------ 4. lithostatic top

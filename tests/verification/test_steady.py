@@ -97,3 +97,96 @@ def test_spatial_order_of_steady_state(size_ratio):
     order_s = np.polyfit(np.log(nzs), -np.log(s_err), 1)[0]
     assert order >= 1.9, errors
     assert order_s >= 1.9, s_err
+
+
+# ---------------------------------------------------------------------- one solver, many cases
+MIXED_CASES = [
+    Parameters(size_ratio=2.0),
+    Parameters(size_ratio=1.0, small_fraction=0.4),  # nothing segregates
+    Parameters(size_ratio=3.2, small_fraction=0.3, E=0.0),
+    Parameters(size_ratio=2.0, closure="constant"),
+    Parameters(size_ratio=2.0, pressure="overburden"),
+    Parameters(size_ratio=1.5, pressure="lithostatic", small_fraction=0.6),
+    Parameters(size_ratio=1.2, d_large=1e-3, closure="schlick2015"),
+    Parameters(size_ratio=1.2, d_large=1e-3, closure="schlick2015", pressure="overburden"),
+]
+
+
+def test_steady_states_of_many_cases_are_the_single_case_states():
+    # the vectorised solver (first axis = cases, closed-form and separable cases together) and
+    # its views of one case (exact_steady_state: a batch of one) give the same states
+    from granmix.exact.steady import SteadyStates
+
+    states = SteadyStates([make_closure(p) for p in MIXED_CASES])
+    kinds = [r.split(":")[0] for r in states.reason]
+    assert kinds == ["closed form", "uniform", "closed form", "closed form"] + ["separable"] * 4
+    z = np.linspace(0, 1, 37)
+    z1, z2, dm = states.mixing_layer()
+    profiles, cells = states.profile(z), states.cell_averages(40)
+    for i, p in enumerate(MIXED_CASES):
+        one = exact_steady_state(make_closure(p))
+        if p.size_ratio == 1.0:
+            assert one is None and states[i].S_inf == 0.0
+            assert (states.S_inf[i], z1[i], z2[i], dm[i]) == (0.0, 0.0, 1.0, 1.0)
+            np.testing.assert_array_equal(profiles[i], p.small_fraction)
+            continue
+        assert type(one) is type(states[i])
+        assert states.S_inf[i] == pytest.approx(one.S_inf, abs=1e-13)
+        assert (z1[i], z2[i], dm[i]) == pytest.approx(one.mixing_layer(), abs=1e-12)
+        np.testing.assert_allclose(profiles[i], one.profile(z), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(cells[i], one.cell_averages(40), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(cells[i], states[i].cell_averages(40), rtol=0, atol=1e-13)
+
+
+def test_separable_edges_agree_with_the_closed_form():
+    # the two edge finders (quadrature path: zeros of phi''' on a grid, refined; closed form:
+    # roots of the quartic (g^2)'' = 0) agree where both apply: uniform pressure
+    from granmix.exact.steady import SeparableSteadyState
+
+    for r, k in ((1.5, 0.5), (2.0, 0.35), (3.2, 0.5)):
+        c = make_closure(Parameters(size_ratio=r, small_fraction=k))
+        closed, sep = exact_steady_state(c), SeparableSteadyState(c, k)
+        assert sep.mixing_layer() == pytest.approx(closed.mixing_layer(), abs=1e-13)
+        assert sep.S_inf == pytest.approx(closed.S_inf, abs=1e-14)
+
+
+def test_capabilities_not_names():
+    # a renamed copy of a registry closure has the same closed form; a closure that gives only
+    # kappa and steady_G (no stackable form) is solved by the damped quadrature path
+    from granmix.closures import ClosurePeclet, Trewhela2021
+    from granmix.exact.steady import ExactSteadyState, SeparableSteadyState
+
+    class Renamed(Trewhela2021):
+        name = "renamed"
+
+    class OwnG(Trewhela2021):
+        name = "own_g"
+
+        def _peclet_form(self):
+            return ClosurePeclet(self)
+
+        def kappa(self, phi):
+            a, b = self.peclet_coefficients()
+            return a + b * (1.0 - np.asarray(phi, dtype=float))
+
+        def steady_G(self, u):
+            a, b = self.peclet_coefficients()
+            c = a + b
+            return (
+                np.log(expit(u)) / c
+                - np.log(expit(-u)) / a
+                + b / (a * c) * np.log(c - b * expit(u))
+            )
+
+    p = Parameters(size_ratio=2.0, small_fraction=0.4)
+    ref = exact_steady_state(make_closure(p))
+    renamed = exact_steady_state(Renamed(p))
+    assert isinstance(renamed, ExactSteadyState) and renamed == ref
+    own = OwnG(p)
+    assert not own.has_closed_form_steady_state and not own.peclet_form().monotone
+    sep = exact_steady_state(own)
+    assert isinstance(sep, SeparableSteadyState)
+    z = np.linspace(0, 1, 51)
+    np.testing.assert_allclose(sep.profile(z), ref.profile(z), rtol=0, atol=1e-11)
+    assert sep.S_inf == pytest.approx(ref.S_inf, abs=1e-11)
+    assert sep.mixing_layer() == pytest.approx(ref.mixing_layer(), abs=1e-9)

@@ -1,171 +1,152 @@
-r"""Exact steady states of the phi-dependent closure at uniform pressure, without time stepping.
+r"""Exact steady states of every closure and pressure model, without time stepping, for one case or
+many at once (first axis = cases).
 
-At steady state the zero-flux condition gives, with Pe(phi) = a + b (1 - phi) = c - b phi
-(eq. (Peclet) at uniform pressure: a = P0 (R_d - 1), b = P0 E (R_d - 1)^2, c = a + b,
-P0 = B rho g h / (A p0)),
+Every closure has Pe(phi, z) = kappa(phi) pi(z)^m (see :mod:`granmix.closures`), so the zero-flux
+condition gives d phi/dz = -pi^m kappa(phi) phi (1 - phi), which separates: with u = logit(phi),
 
-.. math::
-    \frac{d\phi}{d\hat z} = -g(\phi), \qquad g(\phi) = (c - b\phi)\,\phi(1-\phi).
-
-It separates: z_hat = z0 - G(phi) with the partial fractions
-
-.. math::
-    G(\phi) = \frac{1}{c}\ln\phi - \frac{1}{a}\ln(1-\phi) + \frac{b}{ac}\ln(c - b\phi).
-
-Writing u = logit(phi), dG/du = 1/(c - b phi) lies in [1/c, 1/a] and G is convex in u, so Newton
-on u inverts G from any start, with no loss of precision where phi is within 1e-300 of 0 or 1. The
-mass condition int phi dz = K is also closed form, int phi dz = H(phi_0) - H(phi_1) with
-H = (1/a) ln[(c - b phi)/(1 - phi)], and so is int phi(1 - phi) dz = (1/b) ln[(c - b phi_1)/(c - b
-phi_0)], which gives S_inf. With b = 0 the profile is the logistic of eq. (phisan).
-
-The curvature edges of Section 4 are where d^3 phi/dz^3 = -(g'^2 + g g'') g vanishes, i.e. the
-roots in phi of the quartic (g^2)'' = 0, mapped to z_hat through G.
-
-Depth-dependent pressure and other closures (:class:`SeparableSteadyState`). Every closure of the
-registry has Pe(phi, z) = kappa(phi) pi(z)^m (see :mod:`granmix.closures`), so zero flux gives
-d phi/dz = -pi^m kappa(phi) phi (1 - phi), which still separates:
-
-.. math::  G(\phi) = z_0 - \Pi(\hat z), \qquad G = \int \frac{d\phi}{\kappa\,\phi(1-\phi)},
+.. math::  G(u) = z_0 - \Pi(\hat z), \qquad G = \int \frac{du}{\kappa(\phi(u))},
            \qquad \Pi(\hat z) = \int_0^{\hat z} \pi^m\, dz'.
 
-G comes from the closure in closed form (``Closure.steady_G``) and Pi from the pressure profile
-(overburden: Pi = ln[(1 + beta)/(1 + beta (1 - z))]/beta; lithostatic: Pi = -ln(1 - z)/beta,
-infinite at the top, where phi_s = 0 exactly). The mass condition and S_inf are integrals of the
-closed-form profile, done by Gauss-Legendre quadrature on panels finer than the interface; the
-curvature edges are the zeros of the third derivative
-phi_zzz = -pi'' g + 3 pi pi' g g' - pi^3 g (g'^2 + g g'') (m = 1; pi = 1 for m = 0), found on a
-fine grid and refined by bracketing.
+G comes from the closure (:meth:`~granmix.closures.Closure.peclet_form`), Pi from the pressure
+profile (:class:`~granmix.profiles.DepthFactor`). dG/du = 1/kappa is bounded away from 0 and
+infinity, so Newton on u (:func:`invert_G`) inverts G from any start, with no loss of precision
+where phi is within 1e-300 of 0 or 1; z0 is fixed by the mass condition int phi dz = K.
 
-The shear profile cancels from Pe, so it changes nothing here, except where it vanishes: with
-``shear=mu_i`` and depth-increasing pressure the grains below the yield surface z_y do not move,
-so they keep their initial values and the steady state above z_y holds the initial mass found
-there.
+Closed form (:class:`ExactSteadyState`): for kappa = a + b (1 - phi) at uniform pressure
+(eq. (Peclet): a = P0 (R_d - 1), b = P0 E (R_d - 1)^2) the mass condition is closed form, int phi
+dz = H(phi_0) - H(phi_1) with H = (1/a) ln[(c - b phi)/(1 - phi)], c = a + b, and so is
+int phi (1 - phi) dz, which gives S_inf; with b = 0 the profile is the logistic of eq. (phisan) and
+S_inf is eq. (SPe). The curvature edges of Section 4 are where d^3 phi/dz^3 = -(g'^2 + g g'') g
+vanishes (g = kappa phi (1 - phi)), i.e. the roots in phi of the quartic (g^2)'' = 0, mapped to
+z_hat through G; with b = 0 they are eq. (z1z2_mix) and delta_m is eq. (delta_m).
+
+Depth-dependent pressure and other closures (:class:`SeparableSteadyState`): the mass condition and
+S_inf are integrals of the exact profile, done by Gauss-Legendre quadrature on panels finer than
+the interface; the curvature edges are the zeros of the third derivative
+phi_zzz = -pi'' g + 3 pi pi' g g' - pi^3 g (g'^2 + g g'') (pi = 1 for m = 0), found on a fine
+grid and refined by bisection. Overburden: Pi = ln[(1 + beta)/(1 + beta (1 - z))]/beta;
+lithostatic: Pi = -ln(1 - z)/beta, infinite at the top, where phi_s = 0 exactly.
+
+Both edges follow the wall rule of :func:`granmix.diagnostics.edge_or_wall`, as the discrete
+curvature method does.
+
+The shear profile cancels from Pe, so it changes nothing here, except where it vanishes: below a
+static base (:attr:`~granmix.profiles.ShearProfile.z_static`, e.g. ``shear=mu_i`` with
+depth-increasing pressure) the grains do not move, so they keep their initial values and the
+steady state above it holds the initial mass found there. Where the shear rate vanishes inside
+the layer (a still band of a user profile) each flowing part keeps its own mass and there is no
+single steady state: :class:`SteadyStates` reports NaN there and says why (:attr:`reason`).
+
+:class:`SteadyStates` is the solver, vectorised over cases: the closed-form cases are solved
+together; the others in groups of one closure form, on ragged quadrature and edge grids.
+:class:`ExactSteadyState` and :class:`SeparableSteadyState` are views of one case (a batch of one).
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
-from numpy.polynomial import polynomial as P
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 from scipy.special import expit
 
-from ..closures import Closure
+from ..closures import Closure, LinearPeclet, PecletForm
+from ..diagnostics import edge_or_wall
+from ..profiles import DepthFactor
 
-__all__ = ["ExactSteadyState", "SeparableSteadyState", "exact_steady_state"]
+__all__ = [
+    "ExactSteadyState",
+    "SeparableSteadyState",
+    "UniformSteadyState",
+    "SteadyStates",
+    "exact_steady_state",
+    "invert_G",
+    "steady_segregation",
+]
 
 Array = NDArray[np.float64]
+#: more cases than this share the closed form's RK2 predictor along z (one Python step per
+#: height, which pays only when it serves many cases)
+_PREDICTOR_CASES = 32
 
 
-def _log1p_over_x(x: float) -> float:
-    return 1.0 if abs(x) < 1e-12 else float(np.log1p(x) / x)
+# ---------------------------------------------------------------------- shared pieces
+def invert_G(
+    G_kappa: Callable[[Array], tuple[Array, Array]],
+    w: ArrayLike,
+    u: ArrayLike,
+    tol: float = 1e-12,
+    damped: bool = False,
+    max_iter: int = 100,
+) -> Array:
+    r"""u = logit(phi) with G(u) = w: the steady profile G(u) = z0 - Pi(z) solved for phi.
 
+    Newton's method, u <- u - (G(u) - w) kappa(phi(u)), since dG/du = 1/kappa. For the b = 0
+    closure this inverts eq. (phisan), u = Pe (K - z). G is convex (or concave) in u when kappa
+    is monotone in phi, and then plain Newton converges from any start; ``damped`` halves a
+    step until |G - w| does not grow (for closures of unknown shape). Where w = -inf (p = 0 at
+    the top, or a flowing part of large grains only) u = -inf, i.e. phi = 0 (+inf: phi = 1).
 
-@dataclass(frozen=True)
-class ExactSteadyState:
-    """The steady profile phi(z_hat) with Pe(phi) = a + b (1 - phi) and depth mean K.
-
-    Attributes
+    Parameters
     ----------
-    a, b
-        Pe at phi = 1 and the increase of Pe from phi = 1 to phi = 0.
-    small_fraction
-        K.
-    z0
-        Offset with z_hat = z0 - G(phi) (solved from the mass condition).
+    G_kappa
+        u -> (G(u), kappa(phi(u))), vectorised (:meth:`~granmix.closures.PecletForm.G_kappa`).
+    w
+        The targets z0 - Pi(z), any shape (e.g. cases x heights).
+    u
+        The start (same shape as ``w``), e.g. :func:`_asymptote_start` or a warm start.
+    tol
+        Stop when every step is below ``tol`` (1 + |u|); Newton is quadratic, so the last
+        iterate is then exact to round-off.
     """
+    w = np.asarray(w, dtype=float)
+    u = np.asarray(u, dtype=float)
+    if u.shape != w.shape:
+        u = np.broadcast_to(u, w.shape)
+    fin = np.isfinite(w)
+    whole = bool(np.all(fin))
+    if not whole:
+        target, w, u = w, np.where(fin, w, 0.0), np.where(fin & np.isfinite(u), u, 0.0)
+    g, kap = G_kappa(u)
+    res = g - w
+    for _ in range(max_iter):
+        step = res * kap
+        if np.all(np.abs(step) <= tol * (1.0 + np.abs(u))):
+            u = u - step
+            break
+        trial = u - step
+        g, kap = G_kappa(trial)
+        new = g - w
+        if damped:
+            worse = np.abs(new) > np.abs(res)
+            for _ in range(40):
+                if not np.any(worse):
+                    break
+                step = np.where(worse, 0.5 * step, step)
+                trial = np.where(worse, u - step, trial)
+                g2, k2 = G_kappa(trial)
+                new, kap = np.where(worse, g2 - w, new), np.where(worse, k2, kap)
+                worse = np.abs(new) > np.abs(res)
+        u, res = trial, new
+    return u if whole else np.where(fin, u, target)
 
-    a: float
-    b: float
-    small_fraction: float
-    z0: float
 
-    @property
-    def c(self) -> float:
-        return self.a + self.b
+def _asymptote_start(form: PecletForm, w: Array) -> Array:
+    """A start for :func:`invert_G`: G ~ G(0) + u/kappa(1) (u -> inf), G(0) + u/kappa(0)."""
+    g0 = form.G(np.zeros(np.shape(form.kappa(0.5))))
+    return np.where(w > g0, form.kappa(1.0) * (w - g0), form.kappa(0.0) * (w - g0))
 
-    # ------------------------------------------------------------------ G and its inverse
-    def G(self, u: Array) -> Array:
-        """G as a function of u = logit(phi)."""
-        a, b, c = self.a, self.b, self.c
-        log_phi = -np.logaddexp(0.0, -u)
-        log_1mphi = -np.logaddexp(0.0, u)
-        return log_phi / c - log_1mphi / a + (b / (a * c)) * np.log(c - b * expit(u))
 
-    def _H(self, u: Array) -> Array:
-        return (np.log(self.c - self.b * expit(u)) + np.logaddexp(0.0, u)) / self.a
+def steady_segregation(mean: ArrayLike, mixed: ArrayLike, small_fraction: ArrayLike) -> Array:
+    r"""S_inf = Var(phi)/(K (1 - K)) of a steady profile (Section 3), from its mean and its
+    int phi (1 - phi) dz (``mixed``): Var = mean (1 - mean) - mixed.
 
-    def logit(self, z_hat: ArrayLike) -> Array:
-        """u = logit(phi) at z_hat, by Newton on the convex, increasing G(u) = z0 - z_hat."""
-        w = self.z0 - np.asarray(z_hat, dtype=float)
-        a, c = self.a, self.c
-        u = np.where(w > 0, a * w, c * w)  # the asymptotes of G
-        for _ in range(200):
-            du = (self.G(u) - w) * (c - self.b * expit(u))
-            u = u - du
-            if np.all(np.abs(du) <= 1e-14 * (1.0 + np.abs(u))):
-                break
-        return u
-
-    def profile(self, z_hat: ArrayLike) -> Array:
-        """phi_s(z_hat) at steady state."""
-        return expit(self.logit(z_hat))
-
-    def wall_values(self) -> tuple[float, float]:
-        """(phi at z_hat = 0, phi at z_hat = 1)."""
-        u = self.logit(np.array([0.0, 1.0]))
-        return float(expit(u[0])), float(expit(u[1]))
-
-    def cell_averages(self, nz: int, n_gauss: int = 8) -> Array:
-        """Exact cell averages on an nz grid (Gauss-Legendre in each cell)."""
-        x, w = np.polynomial.legendre.leggauss(n_gauss)
-        zq = (np.arange(nz)[:, None] + 0.5 + 0.5 * x) / nz
-        return 0.5 * (self.profile(zq.ravel()).reshape(nz, n_gauss) @ w)
-
-    # ------------------------------------------------------------------ diagnostics
-    @property
-    def S_inf(self) -> float:
-        """Exact steady degree of segregation S = Var(phi)/(K(1-K))."""
-        phi0, phi1 = self.wall_values()
-        k = self.small_fraction
-        x = self.b * (phi0 - phi1) / (self.c - self.b * phi0)
-        mixed = (phi0 - phi1) / (self.c - self.b * phi0) * _log1p_over_x(x)  # int phi(1-phi)
-        return 1.0 - mixed / (k * (1.0 - k))
-
-    def mixing_layer(self) -> tuple[float, float, float]:
-        """Exact curvature edges (z1, z2, delta_m), with the same wall rule as the discrete one."""
-        b, c = self.b, self.c
-        # g(phi) = (c - b phi)(phi - phi^2) as a polynomial in phi (increasing powers)
-        g = P.polymul([c, -b], [0.0, 1.0, -1.0])
-        gp = P.polyder(g)
-        quartic = P.polyder(P.polymul(g, g), 2)
-        roots = [r.real for r in P.polyroots(quartic) if abs(r.imag) < 1e-12 and 0 < r.real < 1]
-        steep = [r.real for r in P.polyroots(gp) if abs(r.imag) < 1e-12 and 0 < r.real < 1]
-        phi_c = max(steep, key=lambda r: P.polyval(r, g))
-        phi0, phi1 = self.wall_values()
-
-        def curvature(phi: float) -> float:  # |phi''| = |g g'|
-            return abs(P.polyval(phi, g) * P.polyval(phi, gp))
-
-        def z_of(phi: float) -> float:
-            return float(self.z0 - self.G(np.log(phi) - np.log1p(-phi)))
-
-        # lower edge: phi between phi_c and phi0 (bottom wall); upper: between phi1 and phi_c
-        z1, z2 = 0.0, 1.0
-        lower = [r for r in roots if phi_c < r < phi0]
-        if lower:
-            r = max(lower, key=curvature)
-            if curvature(r) > curvature(phi0):
-                z1 = z_of(r)
-        upper = [r for r in roots if phi1 < r < phi_c]
-        if upper:
-            r = max(upper, key=curvature)
-            if curvature(r) > curvature(phi1):
-                z2 = z_of(r)
-        return z1, z2, z2 - z1
+    For the logistic eq. (phisan) at K = 1/2, mixed = tanh(Pe/4)/Pe, and this is eq. (SPe).
+    """
+    mean, mixed, k = (np.asarray(x, dtype=float) for x in (mean, mixed, small_fraction))
+    return (mean * (1.0 - mean) - mixed) / (k * (1.0 - k))
 
 
 def _gauss_panels(lo: float, hi: float, n_panels: int, n_gauss: int = 8) -> tuple[Array, Array]:
@@ -183,8 +164,617 @@ def _length_below(nz: int, z_lo: float) -> Array:
     return np.clip(np.minimum(lo + 1.0 / nz, z_lo) - lo, 0.0, None)
 
 
+def _cell_nodes(nz: int, lo: ArrayLike, n_gauss: int) -> tuple[Array, Array, Array]:
+    """Gauss-Legendre nodes in each of nz equal cells, clipped below at ``lo`` (one per case):
+    (nodes (cases, nz * n_gauss), half widths (cases, nz), weights (n_gauss,))."""
+    x, w = np.polynomial.legendre.leggauss(n_gauss)
+    lo = np.asarray(lo, dtype=float)[:, None]
+    a = np.maximum(np.arange(nz) / nz, lo)
+    b = np.maximum((np.arange(nz) + 1) / nz, lo)
+    nodes = 0.5 * (a + b)[..., None] + 0.5 * (b - a)[..., None] * x
+    return nodes.reshape(lo.shape[0], -1), 0.5 * (b - a), w
+
+
+# ---------------------------------------------------------------------- closed form (a + b(1-phi))
+class _ClosedForm:
+    """Steady states with kappa = a + b (1 - phi) at uniform pressure, many cases (first axis)."""
+
+    def __init__(self, form: LinearPeclet, small_fraction: Array, z0: Array | None = None) -> None:
+        self.form = form
+        self.k = np.asarray(small_fraction, dtype=float)
+        self.n = self.k.size
+        self._rows = form.take(np.arange(self.n)[:, None])  # parameters as (cases, 1)
+        self._walls: Array | None = None
+        self.z0 = self._solve_mass() if z0 is None else np.asarray(z0, dtype=float)
+
+    def _logit(self, z: Array, guess: Array | None = None, z0: Array | None = None) -> Array:
+        """u at heights z (common (m,) or per case (cases, m)) for offsets z0."""
+        z0 = self.z0 if z0 is None else z0
+        w = z0[:, None] - (z[None, :] if z.ndim == 1 else z)
+        return invert_G(
+            self._rows.G_kappa, w, _asymptote_start(self._rows, w) if guess is None else guess
+        )
+
+    def _solve_mass(self) -> Array:
+        """z0 from int phi dz = H(u(0)) - H(u(1)) = K by safeguarded Newton (d mass/d z0 =
+        phi(0) - phi(1)), all cases at once; each Newton in u warm-starts from the last z0 (G'
+        >= 1/c, so u moves by at most c |dz0|)."""
+        a, k = self.form.a, self.k
+        lo, hi = -200.0 / a - 5.0, 200.0 / a + 5.0
+        z0 = np.full(self.n, 0.5)
+        walls = np.array([0.0, 1.0])
+        u = None
+        for _ in range(200):
+            u = self._logit(walls, u, z0)
+            h = self._rows.mass_antiderivative(u)
+            phi = expit(u)
+            err = h[:, 0] - h[:, 1] - k
+            lo, hi = np.where(err < 0, z0, lo), np.where(err > 0, z0, hi)
+            new = z0 - err / np.maximum(phi[:, 0] - phi[:, 1], 1e-300)
+            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
+            done = np.all(np.abs(new - z0) <= 1e-15 * (1 + np.abs(z0)))
+            z0 = new
+            if done:
+                break
+        self._walls = expit(self._logit(walls, u, z0))
+        return z0
+
+    def logit(self, z: ArrayLike) -> Array:
+        """u(z) for every case (cases, m); an increasing grid of heights common to many cases
+        starts Newton from an RK2 march of du/dz = -kappa along it."""
+        z = np.asarray(z, dtype=float)
+        if z.ndim != 1 or z.size < 3 or self.n < _PREDICTOR_CASES or np.any(np.diff(z) <= 0):
+            return self._logit(z)
+        a, b = self.form.a, self.form.b
+        c = a + b
+        u = np.empty((self.n, z.size))
+        u[:, 0] = self._logit(z[:1])[:, 0]
+        for i in range(1, z.size):
+            dz = z[i] - z[i - 1]
+            k1 = -(c - b * expit(u[:, i - 1]))
+            k2 = -(c - b * expit(u[:, i - 1] + dz * k1))
+            u[:, i] = u[:, i - 1] + 0.5 * dz * (k1 + k2)
+        return self._logit(z, guess=u)
+
+    def profile(self, z: ArrayLike) -> Array:
+        return expit(self.logit(z))
+
+    def wall_values(self) -> tuple[Array, Array]:
+        """(phi(0), phi(1)) of every case."""
+        if self._walls is None:
+            self._walls = expit(self._logit(np.array([0.0, 1.0])))
+        return self._walls[:, 0], self._walls[:, 1]
+
+    def cell_averages(self, nz: int, n_gauss: int = 8) -> Array:
+        nodes, half, w = _cell_nodes(nz, np.zeros(self.n), n_gauss)
+        prof = self.profile(nodes[0]).reshape(self.n, nz, n_gauss)
+        return half * (prof @ w) * nz
+
+    @cached_property
+    def S_inf(self) -> Array:
+        phi0, phi1 = self.wall_values()
+        return steady_segregation(self.k, self.form.mixed_integral(phi0, phi1), self.k)
+
+    @cached_property
+    def edges(self) -> tuple[Array, Array, Array]:
+        """(z1, z2, delta_m): the extrema of phi'' of largest |phi''| either side of the steepest
+        point, the roots in phi of (g^2)'' = 0 (g = kappa phi (1 - phi); b = 0: eq. (z1z2_mix),
+        delta_m = 2 ln(2 + sqrt 3)/Pe, eq. (delta_m)), with the wall rule."""
+        a, b = self.form.a, self.form.b
+        n, c = self.n, a + b
+        g = np.zeros((n, 4))  # g(phi) = c phi - (c + b) phi^2 + b phi^3, increasing powers
+        g[:, 1], g[:, 2], g[:, 3] = c, -(c + b), b
+        g2 = np.zeros((n, 7))
+        for i in range(4):
+            for j in range(4):
+                g2[:, i + j] += g[:, i] * g[:, j]
+        quartic = np.stack([g2[:, m] * m * (m - 1) for m in range(2, 7)], axis=1)  # degree 4
+        lead = quartic[:, 4]
+        small = np.abs(lead) < 1e-300
+        comp = np.zeros((n, 4, 4))
+        comp[:, 1:, :3] = np.eye(3)
+        comp[:, :, 3] = -quartic[:, :4] / np.where(small, 1.0, lead)[:, None]
+        roots = np.linalg.eigvals(comp)
+        real = np.where(np.abs(roots.imag) < 1e-9, roots.real, np.nan)
+        real[small] = np.nan
+        # b = 0 (logistic): (g^2)'' is quadratic, roots 1/2 -+ sqrt(3)/6
+        logi = small & (np.abs(quartic[:, 2]) > 0)
+        real[logi, 0], real[logi, 1] = 0.5 - np.sqrt(3) / 6, 0.5 + np.sqrt(3) / 6
+        # steepest point: root of g' = c - 2 (c + b) phi + 3 b phi^2 in (0, 1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            disc = np.sqrt(4 * (c + b) ** 2 - 12 * b * c)
+            r_q = (2 * (c + b) - disc) / (6 * np.where(b > 0, b, 1.0))
+        phi_c = np.where(b > 1e-14 * c, r_q, 0.5)
+
+        def curv(phi: Array) -> Array:  # |phi''| = |g g'|
+            gv = c[:, None] * phi - (c + b)[:, None] * phi**2 + b[:, None] * phi**3
+            gp = c[:, None] - 2 * (c + b)[:, None] * phi + 3 * b[:, None] * phi**2
+            return np.abs(gv * gp)
+
+        cr = np.where(np.isfinite(real), curv(np.nan_to_num(real, nan=0.5)), -np.inf)
+        phi0, phi1 = self.wall_values()
+        rows = np.arange(n)
+        edges = []
+        # lower edge: phi between phi_c and phi0 (bottom wall); upper: between phi1 and phi_c
+        for lo, hi, wall, z_wall in ((phi_c, phi0, phi0, 0.0), (phi1, phi_c, phi1, 1.0)):
+            ok = np.isfinite(real) & (real > lo[:, None]) & (real < hi[:, None])
+            score = np.where(ok, cr, -np.inf)
+            best = np.argmax(score, axis=1)
+            r = np.where(np.isfinite(score[rows, best]), real[rows, best], 0.5)
+            z = self.z0 - self.form.G(np.log(r) - np.log1p(-r))
+            edges.append(edge_or_wall(z, score[rows, best], z_wall, curv(wall[:, None])[:, 0]))
+        return edges[0], edges[1], edges[1] - edges[0]
+
+
+# ---------------------------------------------------------------------- separable (quadrature)
+class _Separable:
+    """Exact steady states for Pe = kappa(phi) pi(z)^m on flowing intervals [z_lo, 1], many
+    cases of one stackable closure form (first axis = cases), on ragged quadrature and edge
+    grids (flat arrays with a case index per point)."""
+
+    def __init__(
+        self,
+        form: PecletForm,
+        depth: DepthFactor,
+        small_fraction: Array,
+        mass: Array,
+        z_lo: Array,
+        frozen: Sequence[Array | None],
+        kappa_max: Array,
+    ) -> None:
+        self.form, self.depth = form, depth
+        self.k, self.mass, self.z_lo = small_fraction, mass, z_lo
+        self.frozen = list(frozen)
+        self.n = self.k.size
+        self._kappa_max = kappa_max
+        self._damped = not form.monotone
+        n_panels = np.minimum(np.maximum(400, 2.0 * kappa_max), 200_000).astype(int)
+        nodes = [_gauss_panels(float(z), 1.0, int(p)) for z, p in zip(z_lo, n_panels, strict=True)]
+        self._zq = np.concatenate([q for q, _ in nodes])
+        self._wq = np.concatenate([w for _, w in nodes])
+        self._rq = np.repeat(np.arange(self.n), [q.size for q, _ in nodes])
+        self._form_q = form.take(self._rq)
+        self._pi_q = depth.take(self._rq).Pi(self._zq)
+        self._u_q: Array | None = None
+        self.z0 = self._solve_mass()
+        self._phi_q = expit(self._invert(self._form_q, self.z0[self._rq] - self._pi_q, self._u_q))
+
+    @classmethod
+    def of(
+        cls,
+        closures: Sequence[Closure],
+        mass: Sequence[float],
+        z_lo: Sequence[float],
+        frozen: Sequence[Array | None],
+    ) -> _Separable:
+        """The group of ``closures`` (all with one :attr:`~PecletForm.stack_key`)."""
+        forms = [c.peclet_form() for c in closures]
+        return cls(
+            type(forms[0]).stack(forms),
+            DepthFactor.stack([c.depth_form() for c in closures]),
+            np.array([c.params.small_fraction for c in closures]),
+            np.asarray(mass, dtype=float),
+            np.asarray(z_lo, dtype=float),
+            frozen,
+            np.array([c.kappa_max() for c in closures]),
+        )
+
+    # ------------------------------------------------------------------ profile
+    def _invert(self, form: PecletForm, w: Array, guess: Array | None = None) -> Array:
+        start = _asymptote_start(form, w) if guess is None else guess
+        return invert_G(form.G_kappa, w, start, tol=1e-14, damped=self._damped)
+
+    def _u(self, z: Array, rows: Array, guess: Array | None = None) -> Array:
+        """u at heights z of the cases ``rows`` (broadcast together)."""
+        w = self.z0[rows] - self.depth.take(rows).Pi(z)
+        return self._invert(self.form.take(rows), w, guess)
+
+    def logit(self, z: ArrayLike, rows: Array) -> Array:
+        """u (NaN below z_lo) at heights z (common (m,) or one row per case) of cases ``rows``."""
+        z = np.asarray(z, dtype=float)
+        r = rows[:, None]
+        u = self._u(z if z.ndim > 1 else z[None, :], r)
+        return np.where(z >= self.z_lo[r], u, np.nan)
+
+    def profile(self, z: ArrayLike, rows: Array) -> Array:
+        """phi_s (cases, m); below z_lo the frozen initial cell averages (if given)."""
+        z = np.asarray(z, dtype=float)
+        phi = expit(self.logit(z, rows))
+        zz = np.broadcast_to(z, phi.shape)
+        for j, i in enumerate(rows):
+            base = self.frozen[i]
+            if base is not None and self.z_lo[i] > 0:
+                idx = np.clip((zz[j] * base.size).astype(int), 0, base.size - 1)
+                phi[j] = np.where(zz[j] < self.z_lo[i], base[idx], phi[j])
+        return phi
+
+    def _mass_and_slope(self, z0: Array) -> tuple[Array, Array]:
+        """int phi dz over each flowing part, and its derivative in z0 (dphi/dw = phi(1-phi)
+        kappa), at offsets z0; warm-starts Newton from the last call."""
+        u = self._invert(self._form_q, z0[self._rq] - self._pi_q, self._u_q)
+        self._u_q = np.where(np.isfinite(u), u, -745.0)
+        phi = expit(u)
+        dphi = phi * (1.0 - phi) * self._form_q.kappa(phi)
+        mass = np.bincount(self._rq, self._wq * phi, self.n)
+        return mass, np.bincount(self._rq, self._wq * dphi, self.n)
+
+    def _solve_mass(self) -> Array:
+        """z0 with int_{z_lo}^1 phi dz = mass, by bracketing and safeguarded Newton (every case
+        at once); +-inf where the flowing part holds one species only (nothing moves there)."""
+        length = 1.0 - self.z_lo
+        tol = 1e-13 * length
+        empty, full = self.mass <= tol, self.mass >= length - tol
+        outside = (self.mass < -tol) | (self.mass > length + tol)
+        if np.any(outside):
+            i = int(np.flatnonzero(outside)[0])
+            raise ValueError(f"flowing-region mass {self.mass[i]:g} outside [0, {length[i]:g}]")
+        z0 = np.where(empty, -np.inf, np.where(full, np.inf, 0.5))
+        active = ~(empty | full)
+        if not np.any(active):
+            return z0
+        lo, hi = np.full(self.n, -1.0), np.full(self.n, 2.0)
+        for end, factor, sign in ((lo, 2.0, 1.0), (hi, 2.0, -1.0)):
+            while True:  # the mass increases with z0: widen until it brackets the target
+                err = self._mass_and_slope(np.where(active, end, z0))[0] - self.mass
+                widen = active & (sign * err > 0)
+                if not np.any(widen):
+                    break
+                end[widen] *= factor
+        z = np.where(active, 0.5 * (lo + hi), z0)
+        for _ in range(200):
+            mass, slope = self._mass_and_slope(z)
+            err = mass - self.mass
+            lo, hi = np.where(err < 0, z, lo), np.where(err > 0, z, hi)
+            new = z - err / np.maximum(slope, 1e-300)
+            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
+            new = np.where(active, new, z0)
+            done = ~active | (np.abs(new - z) <= 1e-15 * (1.0 + np.abs(z)))
+            z = new
+            if np.all(done):
+                break
+        self._mass_and_slope(z)  # leave the warm start at the solution
+        return z
+
+    # ------------------------------------------------------------------ diagnostics
+    def cell_averages(self, nz: int, rows: Array, n_gauss: int = 8) -> Array:
+        """Exact cell averages on an nz grid (the finite-volume solution's unknowns)."""
+        nodes, half, w = _cell_nodes(nz, self.z_lo[rows], n_gauss)
+        flowing = half * (self.profile(nodes, rows).reshape(rows.size, nz, n_gauss) @ w)
+        for j, i in enumerate(rows):
+            if self.z_lo[i] > 0:
+                base = self.frozen[i] if self.frozen[i] is not None else np.full(nz, np.nan)
+                if base.size != nz:
+                    raise ValueError(f"the frozen base is on {base.size} cells, not {nz}")
+                flowing[j] = flowing[j] + _length_below(nz, self.z_lo[i]) * base
+        return flowing * nz
+
+    @cached_property
+    def S_inf(self) -> Array:
+        """Var(phi)/(K(1-K)) over the whole layer (flowing part by quadrature, plus the base)."""
+        phi = self._phi_q
+        mean = np.bincount(self._rq, self._wq * phi, self.n)
+        mixed = np.bincount(self._rq, self._wq * phi * (1.0 - phi), self.n)
+        for i in np.flatnonzero(self.z_lo > 0):
+            base = self.frozen[i]
+            if base is not None:
+                part = _length_below(base.size, self.z_lo[i])
+                mean[i] += float(np.sum(part * base))
+                mixed[i] += float(np.sum(part * base * (1.0 - base)))
+        return steady_segregation(mean, mixed, self.k)
+
+    def _derivatives(self, z: Array, rows: Array, guess: Array | None = None):
+        """(phi', phi'', phi''') of the exact profile at flowing heights z of cases rows, and u."""
+        u = self._u(z, rows, guess)
+        phi = expit(u)
+        # g = kappa phi (1 - phi) and its phi-derivatives
+        k, kp, kpp = self.form.take(rows).kappa_derivatives(phi)
+        q, qp = phi * (1 - phi), 1 - 2 * phi
+        g, gp, gpp = k * q, kp * q + k * qp, kpp * q + 2 * kp * qp - 2.0 * k
+        p, pp, ppp = self.depth.take(rows).pi_derivatives(z)
+        d1 = -p * g
+        d2 = -pp * g + p**2 * g * gp
+        d3 = -ppp * g + 3 * p * pp * g * gp - p**3 * g * (gp**2 + g * gpp)
+        return d1, d2, d3, u
+
+    @cached_property
+    def edges(self) -> tuple[Array, Array, Array]:
+        """(z1, z2, delta_m) of every case: the extrema of phi'' of largest magnitude either side
+        of the steepest point, with the wall rule of :func:`~granmix.diagnostics.edge_or_wall`
+        (an edge no stronger than the wall's curvature sits on the wall)."""
+        z1, z2 = self.z_lo.copy(), np.ones(self.n)
+        z2[~np.isfinite(self.z0)] = self.z_lo[~np.isfinite(self.z0)]  # one species: a sharp step
+        cases = np.flatnonzero(np.isfinite(self.z0))
+        if cases.size == 0:
+            return z1, z2, z2 - z1
+        # a fine grid on each flowing part (up to just below a p = 0 top)
+        top = np.where(self.depth.take(cases).c0 > 0, 1.0, 1.0 - 1e-9)
+        npts = np.minimum(np.maximum(4000, 40.0 * self._kappa_max[cases]), 400_000).astype(int)
+        z = np.concatenate(
+            [np.linspace(self.z_lo[i], t, m) for i, t, m in zip(cases, top, npts, strict=True)]
+        )
+        seg = np.repeat(np.arange(cases.size), npts)
+        start = np.concatenate([[0], np.cumsum(npts)[:-1]])
+        end = start + npts - 1
+        d1, d2, d3, _ = self._derivatives(z, cases[seg])
+        # the steepest point of each case (first of equal maxima); at a wall it is a boundary
+        # layer and the mixing layer spans the flowing part
+        steep = np.abs(d1)
+        top_of = np.maximum.reduceat(steep, start)
+        hit = np.flatnonzero(steep == top_of[seg])
+        j = hit[np.unique(seg[hit], return_index=True)[1]]
+        at_wall = (j == start) | (j == end)
+        z_c = z[j]
+        # the extrema of phi'': sign changes of phi''' inside a case's grid, refined by bisection
+        s = np.sign(d3)
+        k = np.flatnonzero((s[:-1] * s[1:] < 0) & (seg[:-1] == seg[1:]))
+        lo, hi, f_lo, rk = z[k], z[k + 1], d3[k], cases[seg[k]]
+        u = None
+        for _ in range(100):
+            if np.all(hi - lo <= 1e-14):
+                break
+            mid = 0.5 * (lo + hi)
+            _, _, f_mid, u = self._derivatives(mid, rk, u)
+            zero = f_mid == 0.0
+            right = (np.sign(f_mid) == np.sign(f_lo)) & ~zero  # the root lies in (mid, hi)
+            lo, hi = np.where(right | zero, mid, lo), np.where(right & ~zero, hi, mid)
+            f_lo = np.where(right, f_mid, f_lo)
+        root = 0.5 * (lo + hi)
+        curv = np.abs(self._derivatives(root, rk, u)[1])
+        for side, wall_at, z_wall, out in ((-1, start, None, z1), (1, end, 1.0, z2)):
+            on_side = np.sign(root - z_c[seg[k]]) == side
+            best = np.full(cases.size, -np.inf)
+            np.maximum.at(best, seg[k][on_side], curv[on_side])
+            pick = on_side & (curv == best[seg[k]])
+            z_edge = np.full(cases.size, np.nan)
+            z_edge[seg[k][pick]] = root[pick]
+            wall = self.z_lo[cases] if z_wall is None else z_wall
+            edge = edge_or_wall(z_edge, best, wall, np.abs(d2[wall_at]))
+            out[cases] = np.where(at_wall, wall, edge)
+        return z1, z2, z2 - z1
+
+
+# ---------------------------------------------------------------------- the solver
+_UNIFORM = "uniform: Pe = 0 (R_d = 1), nothing segregates and phi_s = K"
+_NONE = (
+    "none: the shear rate vanishes inside the flowing layer, so each flowing part keeps its own "
+    "initial mass"
+)
+
+
+class SteadyStates:
+    """The exact steady states of many closures (first axis = cases), solved together.
+
+    Parameters
+    ----------
+    closures
+        One closure per case.
+    phi0
+        The initial cell averages of each case (None, or None for a case): needed where the
+        shear profile leaves a static base (its cells keep them).
+
+    Attributes
+    ----------
+    reason
+        Per case, what the state is: ``"closed form: ..."``, ``"separable: ..."``,
+        ``"uniform: ..."`` or ``"none: ..."`` (no single steady state; its results are NaN).
+    """
+
+    def __init__(
+        self, closures: Sequence[Closure], phi0: Sequence[ArrayLike | None] | None = None
+    ) -> None:
+        self.closures = list(closures)
+        self.n = len(self.closures)
+        starts = [None] * self.n if phi0 is None else list(phi0)
+        if len(starts) != self.n:
+            raise ValueError(f"{len(starts)} initial profiles for {self.n} closures")
+        self.small_fraction = np.array([c.params.small_fraction for c in self.closures])
+        self.reason: list[str] = [""] * self.n
+        closed: list[int] = []
+        groups: dict[object, list[tuple[int, float, float, Array | None]]] = {}
+        for i, c in enumerate(self.closures):
+            if not c.segregates:
+                self.reason[i] = _UNIFORM
+            elif not c.has_exact_steady_state:
+                self.reason[i] = _NONE
+            elif c.has_closed_form_steady_state:
+                self.reason[i] = "closed form: Pe = a + b (1 - phi) at uniform pressure"
+                closed.append(i)
+            else:
+                groups.setdefault(c.peclet_form().stack_key, []).append(
+                    (i, *self._flowing_part(c, starts[i]))
+                )
+        self._closed_rows = np.array(closed, dtype=int)
+        self._closed = None
+        if closed:
+            forms = [self.closures[i].peclet_form() for i in closed]
+            self._closed = _ClosedForm(LinearPeclet.stack(forms), self.small_fraction[closed])
+        self._groups: list[tuple[Array, _Separable]] = []
+        for members in groups.values():
+            rows = np.array([m[0] for m in members])
+            core = _Separable.of(
+                [self.closures[i] for i in rows],
+                [m[1] for m in members],
+                [m[2] for m in members],
+                [m[3] for m in members],
+            )
+            self._groups.append((rows, core))
+            for i, z_lo in zip(rows, core.z_lo, strict=True):
+                above = f" on the flowing part above z_hat = {z_lo:.4g}" if z_lo > 0 else ""
+                self.reason[i] = "separable: G(phi) = z0 - Pi(z_hat), by quadrature" + above
+
+    def _flowing_part(
+        self, closure: Closure, phi0: ArrayLike | None
+    ) -> tuple[float, float, Array | None]:
+        """(mass of the flowing part, its bottom z_lo, the frozen base or None)."""
+        shear = closure.shear_profile
+        if not shear.has_static_base:
+            return closure.params.small_fraction, 0.0, None
+        z_lo = shear.z_static
+        if phi0 is None:
+            raise ValueError(
+                f"shear={closure.params.shear} leaves a static base below z_hat = {z_lo:.4g}; its "
+                "steady state depends on the initial profile (pass phi0)"
+            )
+        base = np.asarray(phi0, dtype=float)
+        above = 1.0 / base.size - _length_below(base.size, z_lo)
+        return float(np.sum(above * base)), z_lo, base
+
+    def __len__(self) -> int:
+        return self.n
+
+    def _fill(
+        self,
+        uniform: Callable[[float], ArrayLike],
+        closed: Callable[[_ClosedForm], Array],
+        separable: Callable[[_Separable, Array], Array],
+        shape: tuple[int, ...] = (),
+    ) -> Array:
+        """One result for every case: NaN where there is no steady state."""
+        out = np.full((self.n, *shape), np.nan)
+        for i, why in enumerate(self.reason):
+            if why == _UNIFORM:
+                out[i] = uniform(self.small_fraction[i])
+        if self._closed is not None:
+            out[self._closed_rows] = closed(self._closed)
+        for rows, core in self._groups:
+            out[rows] = separable(core, np.arange(rows.size))
+        return out
+
+    @cached_property
+    def S_inf(self) -> Array:
+        """Exact steady degree of segregation S = Var(phi)/(K(1-K)) (0 for R_d = 1)."""
+        return self._fill(lambda k: 0.0, lambda c: c.S_inf, lambda s, r: s.S_inf)
+
+    @cached_property
+    def _edges(self) -> Array:
+        return self._fill(
+            lambda k: (0.0, 1.0, 1.0),
+            lambda c: np.stack(c.edges, axis=1),
+            lambda s, r: np.stack(s.edges, axis=1),
+            (3,),
+        )
+
+    def mixing_layer(self) -> tuple[Array, Array, Array]:
+        """(z1, z2, delta_m) of every case by the curvature method (0, 1, 1 for R_d = 1)."""
+        e = self._edges
+        return e[:, 0], e[:, 1], e[:, 2]
+
+    def profile(self, z_hat: ArrayLike) -> Array:
+        """phi_s at heights z_hat (1-D), shape (cases, heights)."""
+        z = np.atleast_1d(np.asarray(z_hat, dtype=float))
+        return self._fill(
+            lambda k: k, lambda c: c.profile(z), lambda s, r: s.profile(z, r), z.shape
+        )
+
+    def cell_averages(self, nz: int, n_gauss: int = 8) -> Array:
+        """Exact cell averages on an nz grid, shape (cases, nz)."""
+        return self._fill(
+            lambda k: k,
+            lambda c: c.cell_averages(nz, n_gauss),
+            lambda s, r: s.cell_averages(nz, r, n_gauss),
+            (nz,),
+        )
+
+    def __getitem__(
+        self, i: int
+    ) -> ExactSteadyState | SeparableSteadyState | UniformSteadyState | None:
+        """Case i as a view: :class:`ExactSteadyState` (closed form), :class:`SeparableSteadyState`,
+        :class:`UniformSteadyState` (R_d = 1), or None where there is no steady state."""
+        i = int(i)
+        if self.reason[i] == _UNIFORM:
+            return UniformSteadyState(float(self.small_fraction[i]))
+        if self._closed is not None and i in self._closed_rows:
+            j = int(np.flatnonzero(self._closed_rows == i)[0])
+            c = self._closed
+            return ExactSteadyState(
+                float(c.form.a[j]), float(c.form.b[j]), float(c.k[j]), float(c.z0[j])
+            )
+        for rows, core in self._groups:
+            if i in rows:
+                return SeparableSteadyState._view(
+                    core, int(np.flatnonzero(rows == i)[0]), self.closures[i]
+                )
+        return None
+
+
+# ---------------------------------------------------------------------- views of one case
+@dataclass(frozen=True)
+class ExactSteadyState:
+    """The steady profile phi(z_hat) with Pe(phi) = a + b (1 - phi) and depth mean K, in closed
+    form (a view of one case of the solver).
+
+    Attributes
+    ----------
+    a, b
+        Pe at phi = 1 and the increase of Pe from phi = 1 to phi = 0.
+    small_fraction
+        K.
+    z0
+        Offset with z_hat = z0 - G(phi) (solved from the mass condition).
+    """
+
+    a: float
+    b: float
+    small_fraction: float
+    z0: float
+
+    @cached_property
+    def _form(self) -> LinearPeclet:
+        return LinearPeclet(np.array(self.a), np.array(self.b))
+
+    @cached_property
+    def _core(self) -> _ClosedForm:
+        return _ClosedForm(
+            LinearPeclet(np.array([self.a]), np.array([self.b])),
+            np.array([self.small_fraction]),
+            np.array([self.z0]),
+        )
+
+    @property
+    def c(self) -> float:
+        return self.a + self.b
+
+    # ------------------------------------------------------------------ G and its inverse
+    def G(self, u: Array) -> Array:
+        """G as a function of u = logit(phi) (:meth:`~granmix.closures.LinearPeclet.G`)."""
+        return self._form.G(np.asarray(u, dtype=float))
+
+    def _H(self, u: Array) -> Array:
+        return self._form.mass_antiderivative(np.asarray(u, dtype=float))
+
+    def logit(self, z_hat: ArrayLike) -> Array:
+        """u = logit(phi) at z_hat (:func:`invert_G`)."""
+        z = np.asarray(z_hat, dtype=float)
+        return self._core.logit(z.ravel())[0].reshape(z.shape)
+
+    def profile(self, z_hat: ArrayLike) -> Array:
+        """phi_s(z_hat) at steady state."""
+        return expit(self.logit(z_hat))
+
+    def wall_values(self) -> tuple[float, float]:
+        """(phi at z_hat = 0, phi at z_hat = 1)."""
+        phi0, phi1 = self._core.wall_values()
+        return float(phi0[0]), float(phi1[0])
+
+    def cell_averages(self, nz: int, n_gauss: int = 8) -> Array:
+        """Exact cell averages on an nz grid (Gauss-Legendre in each cell)."""
+        return self._core.cell_averages(nz, n_gauss)[0]
+
+    # ------------------------------------------------------------------ diagnostics
+    @property
+    def S_inf(self) -> float:
+        """Exact steady degree of segregation S = Var(phi)/(K(1-K)) (:func:`steady_segregation`)."""
+        return float(self._core.S_inf[0])
+
+    def mixing_layer(self) -> tuple[float, float, float]:
+        """Exact curvature edges (z1, z2, delta_m), with the same wall rule as the discrete one."""
+        z1, z2, d = self._core.edges
+        return float(z1[0]), float(z2[0]), float(d[0])
+
+
 class SeparableSteadyState:
-    """Exact steady state for Pe = kappa(phi) pi(z)^m on the flowing interval [z_lo, 1].
+    """Exact steady state for Pe = kappa(phi) pi(z)^m on the flowing interval [z_lo, 1] (a view
+    of one case of the solver).
 
     Parameters
     ----------
@@ -193,7 +783,7 @@ class SeparableSteadyState:
     mass
         int_{z_lo}^1 phi dz_hat that the steady state must hold.
     z_lo
-        Bottom of the flowing region (0 unless ``shear=mu_i`` leaves a static base).
+        Bottom of the flowing region (0 unless the shear profile leaves a static base).
     frozen
         Cell averages of the initial state (kept below z_lo), or None.
     """
@@ -201,191 +791,81 @@ class SeparableSteadyState:
     def __init__(
         self, closure: Closure, mass: float, z_lo: float = 0.0, frozen: Array | None = None
     ) -> None:
-        self.closure = closure
-        self.mass = float(mass)
-        self.z_lo = float(z_lo)
-        self.frozen = None if frozen is None else np.asarray(frozen, dtype=float)
-        kap = closure.kappa(np.array([0.0, 1.0]))
-        self._k0, self._k1 = float(kap[0]), float(kap[1])
-        self._pe_max = closure.kappa_max()
-        n_panels = int(min(max(400, 2.0 * self._pe_max), 200_000))
-        self._zq, self._wq = _gauss_panels(self.z_lo, 1.0, n_panels)
-        self._pi_q = closure.depth_integral(self._zq)
-        self._u_q: Array | None = None
-        self.z0 = self._solve_mass()
+        base = None if frozen is None else np.asarray(frozen, dtype=float)
+        self._bind(_Separable.of([closure], [mass], [z_lo], [base]), 0, closure)
 
-    # ------------------------------------------------------------------ profile
-    def _logit_of_w(self, w: ArrayLike, guess: Array | None = None) -> Array:
-        """u with G(u) = w (Newton, damped so that |G(u) - w| never grows)."""
-        c = self.closure
-        w = np.asarray(w, dtype=float)
-        fin = np.isfinite(w)
-        if guess is None:
-            # start from the asymptotes G ~ u/kappa(1) (u -> inf), u/kappa(0) (u -> -inf)
-            g0 = float(c.steady_G(np.array([0.0]))[0])
-            u = np.where(w > g0, self._k1 * (w - g0), self._k0 * (w - g0))
-        else:
-            u = guess.copy()
-        u = np.where(fin, u, w)  # w = -inf (p = 0 at the top): phi = 0
-        uf, wf = u[fin], w[fin]
-        res = c.steady_G(uf) - wf
-        for _ in range(100):
-            step = res * c.kappa(expit(uf))
-            trial = uf - step
-            new = c.steady_G(trial) - wf
-            worse = np.abs(new) > np.abs(res)
-            for _ in range(40):
-                if not np.any(worse):
-                    break
-                step = np.where(worse, 0.5 * step, step)
-                trial = np.where(worse, uf - step, trial)
-                new = np.where(worse, c.steady_G(trial) - wf, new)
-                worse = np.abs(new) > np.abs(res)
-            uf, res = trial, new
-            if np.all(np.abs(step) <= 1e-14 * (1.0 + np.abs(uf))):
-                break
-        u[fin] = uf
-        return u
+    @classmethod
+    def _view(cls, core: _Separable, row: int, closure: Closure) -> SeparableSteadyState:
+        view = cls.__new__(cls)
+        view._bind(core, row, closure)
+        return view
+
+    def _bind(self, core: _Separable, row: int, closure: Closure) -> None:
+        self._core, self._rows = core, np.array([row])
+        self.closure = closure
+        self.mass = float(core.mass[row])
+        self.z_lo = float(core.z_lo[row])
+        self.frozen = core.frozen[row]
+        self.z0 = float(core.z0[row])
 
     def logit(self, z_hat: ArrayLike) -> Array:
         """u = logit(phi) on the flowing part (NaN below z_lo)."""
         z = np.asarray(z_hat, dtype=float)
-        u = self._logit_of_w(self.z0 - self.closure.depth_integral(z))
-        return np.where(z >= self.z_lo, u, np.nan)
+        return self._core.logit(z.ravel(), self._rows)[0].reshape(z.shape)
 
     def profile(self, z_hat: ArrayLike) -> Array:
         """phi_s(z_hat) at steady state; below z_lo the initial cell averages (if given)."""
         z = np.asarray(z_hat, dtype=float)
-        phi = expit(self.logit(z))
-        if self.frozen is not None and self.z_lo > 0:
-            n = self.frozen.size
-            idx = np.clip((z * n).astype(int), 0, n - 1)
-            phi = np.where(z < self.z_lo, self.frozen[idx], phi)
-        return phi
+        return self._core.profile(z.ravel(), self._rows)[0].reshape(z.shape)
 
     def wall_values(self) -> tuple[float, float]:
         """(phi at the bottom of the flowing region, phi at z_hat = 1)."""
         phi = self.profile(np.array([self.z_lo, 1.0]))
         return float(phi[0]), float(phi[1])
 
-    def _mass_of(self, z0: float) -> float:
-        u = self._logit_of_w(z0 - self._pi_q, self._u_q)
-        self._u_q = np.where(np.isfinite(u), u, -745.0)
-        return float(np.sum(self._wq * expit(u)))
-
-    def _solve_mass(self) -> float:
-        length = 1.0 - self.z_lo
-        tol = 1e-13 * length
-        if self.mass <= tol or self.mass >= length - tol:
-            # the flowing region holds one species only: phi = 0 or 1 there, nothing moves
-            if not (-tol <= self.mass <= length + tol):
-                raise ValueError(f"flowing-region mass {self.mass:g} outside [0, {length:g}]")
-            return -math.inf if self.mass <= tol else math.inf
-
-        def err(z0: float) -> float:
-            return self._mass_of(z0) - self.mass
-
-        lo, hi = -1.0, 2.0
-        while err(lo) > 0:
-            lo *= 2.0
-        while err(hi) < 0:
-            hi *= 2.0
-        z0 = float(brentq(err, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=500))
-        self._mass_of(z0)  # leave the quadrature state at the solution
-        return z0
-
-    # ------------------------------------------------------------------ diagnostics
     def cell_averages(self, nz: int, n_gauss: int = 8) -> Array:
         """Exact cell averages on an nz grid (the finite-volume solution's unknowns)."""
-        x, w = np.polynomial.legendre.leggauss(n_gauss)
-        dz = 1.0 / nz
-        a = np.maximum(np.arange(nz) * dz, self.z_lo)
-        b = np.maximum((np.arange(nz) + 1) * dz, self.z_lo)
-        zq = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * x
-        flowing = 0.5 * (b - a) * (self.profile(zq.ravel()).reshape(nz, n_gauss) @ w)
-        if self.z_lo > 0:
-            frac = _length_below(nz, self.z_lo)
-            base = self.frozen if self.frozen is not None else np.full(nz, np.nan)
-            if base.size != nz:
-                raise ValueError(f"the frozen base is on {base.size} cells, not {nz}")
-            flowing = flowing + frac * base
-        return flowing / dz
+        return self._core.cell_averages(nz, self._rows, n_gauss)[0]
 
     @property
     def S_inf(self) -> float:
         """Exact steady degree of segregation Var(phi)/(K(1-K)) over the whole layer."""
-        phi = expit(self._logit_of_w(self.z0 - self._pi_q, self._u_q))
-        m1 = float(np.sum(self._wq * phi))
-        m2 = float(np.sum(self._wq * phi**2))
-        if self.z_lo > 0 and self.frozen is not None:
-            part = _length_below(self.frozen.size, self.z_lo)
-            m1 += float(np.sum(part * self.frozen))
-            m2 += float(np.sum(part * self.frozen**2))
-        k = self.closure.params.small_fraction
-        return (m2 - m1**2) / (k * (1.0 - k))
-
-    def _g_derivs(self, phi: Array) -> tuple[Array, Array, Array]:
-        # g = kappa phi (1 - phi); kappa is a low-order rational function, differenced in phi
-        c = self.closure
-        h = 1e-4
-        k = c.kappa(phi)
-        kp = (c.kappa(phi + h) - c.kappa(phi - h)) / (2 * h)
-        kpp = (c.kappa(phi + h) - 2 * k + c.kappa(phi - h)) / h**2
-        q, qp = phi * (1 - phi), 1 - 2 * phi
-        return k * q, kp * q + k * qp, kpp * q + 2 * kp * qp - 2.0 * k
-
-    def _derivatives(self, z: Array) -> tuple[Array, Array, Array]:
-        """(phi', phi'', phi''') of the exact profile at z (flowing part)."""
-        c = self.closure
-        phi = self.profile(z)
-        g, gp, gpp = self._g_derivs(phi)
-        if c.pressure_exponent:
-            p, pp, ppp = c.pressure_profile.pi_derivatives(z)
-        else:
-            p, pp, ppp = np.ones_like(z), np.zeros_like(z), np.zeros_like(z)
-        d1 = -p * g
-        d2 = -pp * g + p**2 * g * gp
-        d3 = -ppp * g + 3 * p * pp * g * gp - p**3 * g * (gp**2 + g * gpp)
-        return d1, d2, d3
+        return float(self._core.S_inf[self._rows[0]])
 
     def mixing_layer(self) -> tuple[float, float, float]:
-        """Exact curvature edges (z1, z2, delta_m): the extrema of phi'' of largest magnitude
-        either side of the steepest point, with the wall rule of
-        :func:`~granmix.diagnostics.mixing_layer` (an edge weaker than the wall's curvature sits
-        on the wall)."""
-        if not math.isfinite(self.z0):  # one species only: a sharp interface at z_lo
-            return self.z_lo, self.z_lo, 0.0
-        top = 1.0 - 1e-9 if self.closure.pressure_profile.singular_top else 1.0
-        n = int(min(max(4000, 40.0 * self._pe_max), 400_000))
-        z = np.linspace(self.z_lo, top, n)
-        d1, _, d3 = self._derivatives(z)
-        j = int(np.argmax(np.abs(d1)))
-        if j in (0, z.size - 1):  # steepest at a wall: a boundary layer, the layer spans
-            return self.z_lo, 1.0, 1.0 - self.z_lo
-        z_c = z[j]
+        """Exact curvature edges (z1, z2, delta_m) (the wall rule of
+        :func:`~granmix.diagnostics.edge_or_wall`)."""
+        z1, z2, d = self._core.edges
+        i = self._rows[0]
+        return float(z1[i]), float(z2[i]), float(d[i])
 
-        def third(x: float) -> float:
-            return float(self._derivatives(np.array([x]))[2][0])
 
-        def curv(x: float) -> float:
-            return abs(float(self._derivatives(np.array([x]))[1][0]))
+@dataclass(frozen=True)
+class UniformSteadyState:
+    """The steady state when nothing segregates (Pe = 0, R_d = 1): phi_s = K everywhere, S_inf = 0,
+    and the mixing layer spans the layer (delta_m = 1)."""
 
-        sign = np.sign(d3)
-        roots = [
-            brentq(third, z[i], z[i + 1], xtol=1e-14)
-            for i in np.flatnonzero(sign[:-1] * sign[1:] < 0)
-        ]
-        edges = []
-        for side, wall, wall_z in (
-            ([r for r in roots if r < z_c], z[0], self.z_lo),
-            ([r for r in roots if r > z_c], z[-1], 1.0),
-        ):
-            if not side:
-                edges.append(wall_z)
-                continue
-            r = max(side, key=curv)
-            edges.append(r if curv(r) > curv(wall) else wall_z)
-        return edges[0], edges[1], edges[1] - edges[0]
+    small_fraction: float
+
+    def logit(self, z_hat: ArrayLike) -> Array:
+        k = self.small_fraction
+        return np.full(np.shape(z_hat), np.log(k) - np.log1p(-k))
+
+    def profile(self, z_hat: ArrayLike) -> Array:
+        return np.full(np.shape(z_hat), self.small_fraction)
+
+    def wall_values(self) -> tuple[float, float]:
+        return self.small_fraction, self.small_fraction
+
+    def cell_averages(self, nz: int, n_gauss: int = 8) -> Array:
+        return np.full(nz, self.small_fraction)
+
+    @property
+    def S_inf(self) -> float:
+        return 0.0
+
+    def mixing_layer(self) -> tuple[float, float, float]:
+        return 0.0, 1.0, 1.0
 
 
 def exact_steady_state(
@@ -395,46 +875,10 @@ def exact_steady_state(
 
     :class:`ExactSteadyState` (all in closed form) for the a + b (1 - phi) closures at uniform
     pressure; :class:`SeparableSteadyState` for depth-dependent pressure and other closures.
-    ``None`` when R_d = 1 (uniform phi = K), or when a user shear profile vanishes somewhere
-    (each flowing segment would keep its own initial mass). With ``shear=mu_i`` and a static
-    base, ``phi0`` (the initial cell averages) is needed: the base keeps them.
+    ``None`` when R_d = 1 (uniform phi = K, :class:`UniformSteadyState` in :class:`SteadyStates`),
+    or when the shear rate vanishes inside the layer (each flowing segment would keep its own
+    initial mass). With a static base (e.g. ``shear=mu_i``), ``phi0`` (the initial cell averages)
+    is needed: the base keeps them. A batch of one of :class:`SteadyStates`.
     """
-    params = closure.params
-    if closure.kappa_max() <= 0.0:
-        return None  # R_d = 1: no segregation, the steady state is uniform phi = K
-    if params.shear == "profile" and np.min(closure.shear_rate(np.linspace(0, 1, 2049))) <= 0:
-        return None
-    z_lo = float(getattr(closure.shear_profile, "z_yield", 0.0))
-    uniform = closure.pressure_exponent == 0 or params.pressure == "uniform"
-    if uniform and z_lo == 0.0 and closure.name in ("trewhela2021", "constant"):
-        return _closed_form(closure)
-    if z_lo == 0.0:
-        return SeparableSteadyState(closure, params.small_fraction)
-    if phi0 is None:
-        raise ValueError(
-            f"shear=mu_i leaves a static base below z_hat = {z_lo:.4g}; its steady state "
-            "depends on the initial profile (pass phi0)"
-        )
-    phi0 = np.asarray(phi0, dtype=float)
-    above = 1.0 / phi0.size - _length_below(phi0.size, z_lo)
-    return SeparableSteadyState(closure, float(np.sum(above * phi0)), z_lo, phi0)
-
-
-def _closed_form(closure: Closure) -> ExactSteadyState:
-    a, b = closure.peclet_coefficients()
-    mid = float(closure.kappa(np.array([0.5]))[0])
-    if not np.isclose(mid, a + 0.5 * b, rtol=1e-12, atol=1e-300):
-        raise NotImplementedError(f"closure {closure.name!r} is not of the form a + b (1 - phi)")
-    k = closure.params.small_fraction
-    trial = ExactSteadyState(a, b, k, 0.0)
-
-    def mass_error(z0: float) -> float:
-        st = ExactSteadyState(a, b, k, z0)
-        u = st.logit(np.array([0.0, 1.0]))
-        return float(st._H(u[0]) - st._H(u[1])) - k
-
-    # z0 = G(phi_0); bracket it between the asymptotes of G
-    lo, hi = float(trial.G(np.array(-60.0 - 2 * (a + b)))), float(trial.G(np.array(60.0 + 2 * a)))
-    lo, hi = min(lo, -1.0), max(hi, 2.0)
-    z0 = brentq(mass_error, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=500)
-    return ExactSteadyState(a, b, k, float(z0))
+    state = SteadyStates([closure], None if phi0 is None else [phi0])[0]
+    return None if isinstance(state, UniformSteadyState) else state

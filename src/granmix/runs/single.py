@@ -25,7 +25,12 @@ from ..diagnostics import (
     tau_max_mixing,
     variance_budget,
 )
-from ..exact.steady import ExactSteadyState, SeparableSteadyState, exact_steady_state
+from ..exact.steady import (
+    ExactSteadyState,
+    SeparableSteadyState,
+    SteadyStates,
+    UniformSteadyState,
+)
 from ..grid import Grid
 from ..initial import check_initial_profile, initial_profile
 from ..model import SegregationModel, required_nz, static_cells
@@ -55,7 +60,8 @@ class Run:
     solver: Solver
     trajectory: Trajectory
     phi0: Array
-    exact: ExactSteadyState | SeparableSteadyState | None = field(repr=False)
+    #: the exact steady state of the closure (None where there is none)
+    exact: ExactSteadyState | SeparableSteadyState | UniformSteadyState | None = field(repr=False)
 
     # ------------------------------------------------------------------ axes
     @property
@@ -278,5 +284,4 @@ def simulate(
     traj = integrate(model, phi0, solver, t_end)
     if throw and not traj.success:
         raise SolverError(traj.message)
-    exact = exact_steady_state(model.closure, phi0) if model.closure.exact_steady_state else None
-    return Run(params, ic_name, model, solver, traj, phi0, exact)
+    return Run(params, ic_name, model, solver, traj, phi0, SteadyStates([model.closure], [phi0])[0])

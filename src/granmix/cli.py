@@ -17,7 +17,7 @@ import numpy as np
 from . import theory
 from ._version import __version__
 from .closures import make_closure
-from .exact.steady import exact_steady_state
+from .exact.steady import SteadyStates
 from .initial import INITIAL_CONDITIONS
 from .io.config import load_config
 from .io.netcdf import SCALAR_VARIABLES
@@ -211,9 +211,10 @@ def theory_cmd(size_ratio, params, config) -> None:
     pe = closure.Pe
     rc, rc_neg = theory.critical_size_ratio(p)
     try:
-        exact = exact_steady_state(closure)
-        s_exact = 0.0 if exact is None else exact.S_inf
-        d_exact = 1.0 if exact is None else exact.mixing_layer()[2]
+        exact = SteadyStates([closure])
+        s_exact, d_exact = float(exact.S_inf[0]), float(exact.mixing_layer()[2][0])
+        if np.isnan(s_exact):
+            click.echo(f"note: no exact steady state ({exact.reason[0]})")
     except ValueError:  # a static base (shear=mu_i): it keeps the initial state
         z_y = closure.shear_profile.z_static
         click.echo(

@@ -97,6 +97,29 @@ def test_theory_command():
         assert key in rows
 
 
+def test_theory_command_without_an_exact_steady_state(tmp_path):
+    # a shear profile with a still band: no single steady state, so NaN and the reason (it used
+    # to print 0 and 1)
+    h = Parameters().layer_height
+    cfg = tmp_path / "band.toml"
+    rows = [[0.0, 1.0], [0.4 * h, 1.0], [0.45 * h, 0.0], [0.55 * h, 0.0], [0.6 * h, 1.0], [h, 1.0]]
+    cfg.write_text(f'shear_profile = {rows}\n[parameters]\nshear = "profile"\n')
+    proc = granmix("theory", "--config", str(cfg))
+    assert proc.returncode == 0, proc.stderr
+    assert "note: no exact steady state (none: the shear rate vanishes inside" in proc.stdout
+    rows_out = {ln.split()[0]: ln.split()[1] for ln in proc.stdout.splitlines() if ln[:1] != "n"}
+    assert rows_out["S_inf_exact"] == "nan" and rows_out["delta_m_exact"] == "nan"
+    assert float(rows_out["Pe"]) == pytest.approx(15.8295, abs=1e-4)
+
+
+def test_theory_command_at_size_ratio_one():
+    # nothing segregates: the exact steady state is uniform, S_inf = 0 and delta_m = 1 (true)
+    proc = granmix("theory", "--size-ratio", "1")
+    assert proc.returncode == 0, proc.stderr
+    rows = {line.split()[0]: float(line.split()[1]) for line in proc.stdout.splitlines()}
+    assert rows["S_inf_exact"] == 0.0 and rows["delta_m_exact"] == 1.0
+
+
 BAD_CLI = [
     (["run", "--size-ratio", "0.5"], "size_ratio=0.5 is outside the accepted range [1, inf)"),
     (["run", "--size-ratio", "nan"], "size_ratio must be finite"),

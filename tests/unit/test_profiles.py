@@ -424,6 +424,7 @@ def test_user_static_base_has_the_exact_state_of_a_static_base():
         run = simulate(BASE.replace(shear="profile"), ic="mixed", nz=nz, shear_profile=data)
         assert run.steady and run.static_cells == round(0.3 * nz)
         assert isinstance(run.exact, SeparableSteadyState) and run.exact.z_lo == 0.3
+        assert run.exact_reason.startswith("separable") and "above z_hat = 0.3" in run.exact_reason
         base = run.exact.cell_averages(nz)[: run.static_cells]
         np.testing.assert_allclose(base, 0.5, rtol=0, atol=1e-15)  # the base keeps its start
         errs.append(np.abs(run.phi_final - run.exact.cell_averages(nz)).max())

@@ -56,11 +56,7 @@ def run_to_dataset(run: Run) -> xr.Dataset:
     """The :class:`~granmix.runs.single.Run` as a dataset with units and long names everywhere."""
     z1, z2, _ = run.mixing_layer
     z1e, z2e, _ = run.mixing_layer_exact
-    exact = (
-        run.exact.profile(run.z_hat)
-        if run.exact is not None
-        else np.full(run.grid.nz, run.params.small_fraction)
-    )
+    exact = run.exact.profile(run.z_hat) if run.exact is not None else np.full(run.grid.nz, np.nan)
     coords = {
         "t": _var("t", run.t, "s", "time"),
         "t_hat": _var("t", run.t_hat, "1", "segregation time t f_sl(K)/h"),
@@ -158,6 +154,7 @@ def run_to_dataset(run: Run) -> xr.Dataset:
         "shear_rate_per_s": run.params.shear_rate,  # the mean u0/h (reference scale)
         "upwind_faces": run.model.upwind_faces,
         "static_cells": run.static_cells,
+        "exact_steady_state": run.exact_reason,  # "none: why" where the exact values are NaN
         "d_small_m": run.params.d_small,
         "mass_drift": run.mass_drift,
         "t_hat_per_s": run.model.t_hat_per_t_diff / run.model.seconds_per_t_diff,

@@ -60,8 +60,11 @@ class Run:
     solver: Solver
     trajectory: Trajectory
     phi0: Array
-    #: the exact steady state of the closure (None where there is none)
+    #: the exact steady state of the closure (None where there is none: see ``exact_reason``)
     exact: ExactSteadyState | SeparableSteadyState | UniformSteadyState | None = field(repr=False)
+    #: what ``exact`` is, or why there is none (``"none: ..."``): the file attribute
+    #: ``exact_steady_state``
+    exact_reason: str = ""
 
     # ------------------------------------------------------------------ axes
     @property
@@ -160,7 +163,8 @@ class Run:
 
     @property
     def S_inf_exact(self) -> float:
-        return 0.0 if self.exact is None else self.exact.S_inf
+        """S_inf of the exact steady state (NaN where there is none, see ``exact_reason``)."""
+        return float("nan") if self.exact is None else self.exact.S_inf
 
     @property
     def static_cells(self) -> int:
@@ -190,7 +194,8 @@ class Run:
 
     @cached_property
     def mixing_layer_exact(self) -> tuple[float, float, float]:
-        return (0.0, 1.0, 1.0) if self.exact is None else self.exact.mixing_layer()
+        """(z1, z2, delta_m) of the exact steady state (NaN where there is none)."""
+        return (float("nan"),) * 3 if self.exact is None else self.exact.mixing_layer()
 
     @property
     def delta_m_exact(self) -> float:
@@ -201,7 +206,7 @@ class Run:
         """Time to maximum mixing in t_D units (see :func:`~granmix.diagnostics.tau_max_mixing`).
 
         For a stable start, M_inf is the run's own steady value when it reached steady state,
-        otherwise the exact steady value.
+        otherwise the exact steady value (NaN when there is none).
         """
         tr = self.trajectory
         s_inf = self.S_inf if self.steady else self.S_inf_exact
@@ -284,4 +289,5 @@ def simulate(
     traj = integrate(model, phi0, solver, t_end)
     if throw and not traj.success:
         raise SolverError(traj.message)
-    return Run(params, ic_name, model, solver, traj, phi0, SteadyStates([model.closure], [phi0])[0])
+    states = SteadyStates([model.closure], [phi0])
+    return Run(params, ic_name, model, solver, traj, phi0, states[0], states.reason[0])

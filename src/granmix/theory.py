@@ -134,4 +134,3 @@ def delta_m_lithostatic(params: Parameters, saturate: bool = True) -> float:
     """delta_m ~= 2 A Phi (1-K) ln(2+sqrt3) / (B (R_d-1)[1 + E (R_d-1)/2]), eq. (delta_m_Pe_eff)."""
     pe = peclet_effective_lithostatic(params)
     return float(delta_m_theory(pe, saturate)) if pe > 0 else 1.0
-

@@ -462,7 +462,9 @@ class _Separable:
                 mixed[i] += float(np.sum(part * base * (1.0 - base)))
         return steady_segregation(mean, mixed, self.k)
 
-    def _derivatives(self, z: Array, rows: Array, guess: Array | None = None):
+    def _derivatives(
+        self, z: Array, rows: Array, guess: Array | None = None
+    ) -> tuple[Array, Array, Array, Array]:
         """(phi', phi'', phi''') of the exact profile at flowing heights z of cases rows, and u."""
         u = self._u(z, rows, guess)
         phi = expit(u)

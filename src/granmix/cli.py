@@ -18,7 +18,7 @@ from . import theory
 from ._signals import Terminated, handle_sigterm, received
 from ._version import __version__
 from .closures import make_closure
-from .exact.steady import exact_steady_state
+from .exact.steady import SteadyStates
 from .initial import INITIAL_CONDITIONS
 from .io.config import load_config
 from .io.netcdf import SCALAR_VARIABLES
@@ -188,7 +188,7 @@ def run(
             "see README: Beyond the paper)"
         )
     if result.static_cells:
-        z_y = result.model.closure.shear_profile.z_yield
+        z_y = result.model.closure.shear_profile.z_static
         click.echo(f"  static cells    {result.static_cells} (no flow below z_hat = {z_y:.4g})")
     if out is not None:
         write_netcdf(ds, out)  # atomic; creates the folder
@@ -217,17 +217,18 @@ def theory_cmd(size_ratio, params, config) -> None:
     pe = closure.Pe
     rc, rc_neg = theory.critical_size_ratio(p)
     try:
-        exact = exact_steady_state(closure)
-        s_exact = 0.0 if exact is None else exact.S_inf
-        d_exact = 1.0 if exact is None else exact.mixing_layer()[2]
+        exact = SteadyStates([closure])
+        s_exact, d_exact = float(exact.S_inf[0]), float(exact.mixing_layer()[2][0])
+        if np.isnan(s_exact):
+            click.echo(f"note: no exact steady state ({exact.reason[0]})")
     except ValueError:  # a static base (shear=mu_i): it keeps the initial state
-        z_y = closure.shear_profile.z_yield
+        z_y = closure.shear_profile.z_static
         click.echo(
-            f"note: shear=mu_i leaves a static base below z_hat = {z_y:.4g} that keeps its initial "
-            "state, so the exact steady values depend on the start: see granmix run"
+            f"note: shear={p.shear} leaves a static base below z_hat = {z_y:.4g} that keeps its "
+            "initial state, so the exact steady values depend on the start: see granmix run"
         )
         s_exact = d_exact = float("nan")
-    rc_note = "eq. (Rc)" if p.closure in ("trewhela2021", "constant") else "Pe(K; R_c) = Pe_c"
+    rc_note = "eq. (Rc)" if closure.follows_eq_peclet else "Pe(K; R_c) = Pe_c"
     rows = [
         ("size_ratio", p.size_ratio, "R_d"),
         ("h", p.layer_height, "layer height [m]"),

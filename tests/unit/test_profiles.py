@@ -11,6 +11,7 @@ from scipy.optimize import brentq
 from granmix import Parameters, simulate
 from granmix.cli import main
 from granmix.closures import CLOSURE_REGISTRY, make_closure
+from granmix.exact.steady import SeparableSteadyState
 from granmix.model import required_nz
 from granmix.params import ParameterError
 from granmix.profiles import make_pressure, make_shear
@@ -372,6 +373,64 @@ def test_mu_i_yield_on_a_face_converges_at_second_order():
         errs.append(np.abs(run.phi_final - run.exact.cell_averages(nz)).max())
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(orders >= 1.9), (errs, orders)
+
+
+# ------------------------------------------------------------------ where the grains never move
+@pytest.mark.parametrize(
+    "data, z_static, flows",
+    [
+        ([1.0, 2.0, 3.0], 0.0, True),  # moves everywhere
+        ([0.0, 1.0, 2.0], 0.0, True),  # zero only at the wall z = 0: nothing is static
+        ([0.0, 0.0, 0.0, 1.0, 2.0], 0.5, True),  # a static base below h/2
+        ([[0.0, 0.0], [0.3 * H, 0.0], [0.31 * H, 1.0], [H, 2.0]], 0.3, True),
+        ([[0.0, 1.0], [0.4 * H, 1.0], [0.45 * H, 0.0], [0.6 * H, 1.0], [H, 1.0]], 0.0, False),
+        ([2.0, 1.0, 0.0], 0.0, True),  # zero only at the top wall
+        ([1.0, 0.0, 1.0, 1.0], 0.0, False),  # a still height inside the layer
+        (lambda z: np.maximum(z - 0.25 * H, 0.0), 0.25, True),  # found by bisection
+        (lambda z: np.where(np.abs(z - 0.5 * H) < 0.05 * H, 0.0, 1.0), 0.0, False),  # a band
+    ],
+)
+def test_user_profile_says_where_it_is_static(data, z_static, flows):
+    s = make_shear(BASE.replace(shear="profile"), data=data)
+    assert s.z_static == pytest.approx(z_static, abs=1e-12)
+    assert s.has_static_base == (z_static > 0) and s.flows_above_base == flows
+    z = np.linspace(0.0, 1.0, 2001)
+    g = s(z)
+    assert np.all(g[z < s.z_static] == 0.0)
+    if flows:
+        assert np.all(g[(z > s.z_static + 1e-9) & (z < 1.0)] > 0.0)
+
+
+def test_static_base_is_one_definition_for_every_profile():
+    # the model's static cells are the cells under the profile's z_static, whatever the profile
+    # (mu_i below its yield surface, or user data that vanish below a height)
+    nz = 50
+    mu = simulate(MU_I, ic="mixed", nz=nz)
+    assert mu.static_cells == math.floor(mu.model.closure.shear_profile.z_static * nz) > 0
+    data = [[0.0, 0.0], [0.3 * H, 0.0], [0.31 * H, 1.0], [H, 2.0]]
+    user = simulate(BASE.replace(shear="profile"), ic="mixed", nz=nz, shear_profile=data)
+    assert user.static_cells == 15  # the face at z_hat = 0.3 is still: gdot(0.3 h) = 0
+    gdot = user.model.closure.shear_rate(user.grid.interior_faces)
+    assert np.all(gdot[: user.static_cells] == 0.0) and np.all(gdot[user.static_cells :] > 0.0)
+
+
+def test_user_static_base_has_the_exact_state_of_a_static_base():
+    # user data that vanish below z_s = 0.3 leave a static base, as mu_i does: the exact steady
+    # state holds the initial mass above it (before, no exact state was given); z_s sits on a
+    # face of every grid here, so the flowing parts coincide and the order is 2 (measured 2.00)
+    data = [[0.0, 0.0], [0.3 * H, 0.0], [0.31 * H, 1.0], [H, 2.0]]
+    errs = []
+    for nz in (50, 100, 200):
+        run = simulate(BASE.replace(shear="profile"), ic="mixed", nz=nz, shear_profile=data)
+        assert run.steady and run.static_cells == round(0.3 * nz)
+        assert isinstance(run.exact, SeparableSteadyState) and run.exact.z_lo == 0.3
+        assert run.exact_reason.startswith("separable") and "above z_hat = 0.3" in run.exact_reason
+        base = run.exact.cell_averages(nz)[: run.static_cells]
+        np.testing.assert_allclose(base, 0.5, rtol=0, atol=1e-15)  # the base keeps its start
+        errs.append(np.abs(run.phi_final - run.exact.cell_averages(nz)).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders >= 1.9), (errs, orders)
+    assert abs(run.S_inf - run.S_inf_exact) < 1e-4
 
 
 # ------------------------------------------------------------------ 4. lithostatic top

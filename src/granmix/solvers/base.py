@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -182,7 +182,6 @@ class Trajectory:
     n_lu: int
     wall_time: float
     d2S_steps: Array | None = None  #: d2S/dt_D^2 at t_steps (compiled engine; quintic Hermite)
-    extra: dict = field(default_factory=dict)
 
     @property
     def success(self) -> bool:

@@ -86,7 +86,10 @@ def logistic_centre(pe: float, small_fraction: float = 0.5) -> float:
     k = small_fraction
     if pe <= 0:
         return k
-    return (math.log(math.expm1(pe * k)) - math.log(-math.expm1(-pe * (1.0 - k)))) / pe
+    # in log space: log(e^x - 1) = x + log(1 - e^-x) does not overflow at large Pe (R_d >= 14)
+    x = pe * k
+    log_num = x + math.log(-math.expm1(-x))
+    return (log_num - math.log(-math.expm1(-pe * (1.0 - k)))) / pe
 
 
 def logistic_profile(z_hat: ArrayLike, pe: float, small_fraction: float = 0.5) -> Array:

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import quad, solve_ivp
 from scipy.special import expit
 
@@ -190,3 +192,30 @@ def test_capabilities_not_names():
     np.testing.assert_allclose(sep.profile(z), ref.profile(z), rtol=0, atol=1e-11)
     assert sep.S_inf == pytest.approx(ref.S_inf, abs=1e-11)
     assert sep.mixing_layer() == pytest.approx(ref.mixing_layer(), abs=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.floats(min_value=1e-9, max_value=1 - 1e-9),
+    st.floats(min_value=1.0, max_value=30.0),
+    st.sampled_from(["trewhela2021", "constant"]),
+)
+def test_exact_outputs_lie_in_their_ranges_for_any_composition(k, rd, closure):
+    # K near 0 or 1 puts the logistic's steepest point beyond a wall: the closed-form edges must
+    # not be reported there (they gave delta_m_exact = -0.375 at K = 1e-6)
+    ex = exact_steady_state(
+        make_closure(Parameters(size_ratio=rd, small_fraction=k, closure=closure))
+    )
+    if ex is None:
+        return
+    z1, z2, delta = ex.mixing_layer()
+    assert 0.0 <= z1 <= z2 <= 1.0 and 0.0 <= delta <= 1.0
+    assert 0.0 <= ex.S_inf <= 1.0
+
+
+@pytest.mark.parametrize("k", [1e-6, 0.01, 0.05, 0.95, 0.999999])
+def test_exact_mixing_layer_matches_the_curvature_method_near_pure_compositions(k):
+    p = Parameters(small_fraction=k)
+    ex = exact_steady_state(make_closure(p))
+    run = simulate(p, nz=2000)
+    assert np.allclose(ex.mixing_layer(), run.mixing_layer, atol=2e-3)

@@ -146,7 +146,9 @@ def steady_segregation(mean: ArrayLike, mixed: ArrayLike, small_fraction: ArrayL
     For the logistic eq. (phisan) at K = 1/2, mixed = tanh(Pe/4)/Pe, and this is eq. (SPe).
     """
     mean, mixed, k = (np.asarray(x, dtype=float) for x in (mean, mixed, small_fraction))
-    return (mean * (1.0 - mean) - mixed) / (k * (1.0 - k))
+    # a variance over its segregated maximum lies in [0, 1]; the difference of two nearly equal
+    # terms can leave it a rounding error outside (-4e-8 at K = 1e-9), which is clipped
+    return np.clip((mean * (1.0 - mean) - mixed) / (k * (1.0 - k)), 0.0, 1.0)
 
 
 def _gauss_panels(lo: float, hi: float, n_panels: int, n_gauss: int = 8) -> tuple[Array, Array]:
@@ -303,7 +305,14 @@ class _ClosedForm:
             r = np.where(np.isfinite(score[rows, best]), real[rows, best], 0.5)
             z = self.z0 - self.form.G(np.log(r) - np.log1p(-r))
             edges.append(edge_or_wall(z, score[rows, best], z_wall, curv(wall[:, None])[:, 0]))
-        return edges[0], edges[1], edges[1] - edges[0]
+        # a steepest point beyond a wall (phi_c outside [phi1, phi0]: K near 0 or 1) leaves only a
+        # wall boundary layer in the domain, and the layer spans it, as in the discrete rule
+        # (diagnostics.mixing_layer) and the separable one; edges found beyond a wall (the
+        # roots' z lie outside [0, 1]) never stand
+        at_wall = (phi_c >= phi0) | (phi_c <= phi1)
+        z1 = np.where(at_wall, 0.0, np.clip(edges[0], 0.0, 1.0))
+        z2 = np.where(at_wall, 1.0, np.clip(edges[1], 0.0, 1.0))
+        return z1, z2, z2 - z1
 
 
 # ---------------------------------------------------------------------- separable (quadrature)

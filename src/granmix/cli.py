@@ -299,10 +299,15 @@ def reproduce(out, nz, workers, scheduler, no_figures, quiet) -> None:
 
     Rerunning the same command after an interruption computes only the missing runs.
     """
-    from .grid import Grid
+    from .grid import NZ_MAX, Grid
     from .study.jobs import reproduce as run_reproduce
 
     Grid(nz)  # validate before any work
+    if 4 * nz > NZ_MAX:
+        raise ParameterError(
+            f"--nz={nz}: the study's lithostatic runs use 4 nz cells, and a grid holds at most "
+            f"{NZ_MAX}; use nz <= {NZ_MAX // 4}"
+        )
     check_output_folder(out, "the results folder")
     job = run_reproduce(
         out,

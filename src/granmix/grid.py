@@ -10,7 +10,12 @@ from numpy.typing import NDArray
 
 from .params import ParameterError
 
-__all__ = ["Grid"]
+__all__ = ["Grid", "NZ_MAX"]
+
+
+#: The largest grid: its states, Jacobian and records must fit a workstation's memory (a run at
+#: nz = 10^6 holds tens of such vectors, and 10^6 cells resolve cell Peclet 2 up to Pe = 2e6).
+NZ_MAX = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -25,8 +30,10 @@ class Grid:
     def __post_init__(self) -> None:
         if isinstance(self.nz, bool) or not isinstance(self.nz, (int, np.integer)):
             raise ParameterError(f"nz must be an integer, got {self.nz!r}")
-        if self.nz < 8:
-            raise ParameterError(f"nz={self.nz} is outside the accepted range [8, inf) (cells)")
+        if not 8 <= self.nz <= NZ_MAX:
+            raise ParameterError(
+                f"nz={self.nz} is outside the accepted range [8, {NZ_MAX}] (cells)"
+            )
         object.__setattr__(self, "nz", int(self.nz))
 
     @property

@@ -44,7 +44,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .closures import Closure, make_closure
-from .grid import Grid
+from .grid import NZ_MAX, Grid
 from .params import ParameterError, Parameters
 from .profiles import ShearData
 
@@ -91,6 +91,13 @@ def required_nz(params: Parameters, at_least: int = 250) -> int:
         pe = closure.kappa_max() * float(closure.depth_factor(0.5))
     else:
         pe = closure.pe_max()
+    if not pe / CELL_PECLET_LIMIT < NZ_MAX:
+        raise ParameterError(
+            f"Pe up to {pe:.3g} needs nz > {pe / CELL_PECLET_LIMIT:.3g} cells for cell Peclet "
+            f"numbers <= {CELL_PECLET_LIMIT:g}, beyond the largest grid ({NZ_MAX}): segregation "
+            "this strong against diffusion (size_ratio, B/A, E, p0) leaves a layer thinner than "
+            "can be resolved"
+        )
     return max(int(at_least), math.floor(pe / CELL_PECLET_LIMIT) + 1)
 
 

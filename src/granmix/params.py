@@ -28,6 +28,8 @@ __all__ = [
     "Parameters",
     "FIELD_DOCS",
     "real_array",
+    "real_number",
+    "whole_number",
 ]
 
 #: Closure names accepted by ``Parameters.closure`` (the registry lives in :mod:`granmix.closures`).
@@ -72,6 +74,22 @@ FIELD_DOCS: dict[str, str] = {
     "shear": "shear-rate profile gdot(z): " + " | ".join(SHEARS),
     "shear_band_width": "e-folding width lambda of the shear band (shear=band) [m], > 0",
 }
+
+
+def real_number(name: str, value: Any) -> float:
+    """``value`` as a finite float (numpy scalars welcome); a ParameterError naming ``name``."""
+    return _check_finite(name, value)
+
+
+def whole_number(name: str, value: Any) -> int:
+    """``value`` as an int: an integer or an integral float (250.0), never 250.7, "250" or True."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+    if isinstance(value, (float, np.floating)) and not (
+        math.isfinite(value) and float(value).is_integer()
+    ):
+        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+    return int(value)
 
 
 def _check_finite(name: str, value: float) -> float:

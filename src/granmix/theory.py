@@ -108,7 +108,9 @@ def segregation_steady_logistic(pe: float, small_fraction: float = 0.5) -> float
         return 0.0
     zc = logistic_centre(pe, k)
     mixed = (expit(pe * zc) - expit(pe * (zc - 1.0))) / pe
-    return float(1.0 - mixed / (k * (1.0 - k)))
+    # S ~ Pe^2/48 at small Pe is the difference of two nearly equal terms: its rounding error
+    # (~1e-11) can put it just below 0, and a variance ratio lies in [0, 1]
+    return float(np.clip(1.0 - mixed / (k * (1.0 - k)), 0.0, 1.0))
 
 
 def delta_m_theory(pe: ArrayLike, saturate: bool = True) -> Array:

@@ -35,7 +35,7 @@ from ..exact.steady import (
 from ..grid import Grid
 from ..initial import check_initial_profile, initial_profile
 from ..model import SegregationModel, required_nz, static_cells
-from ..params import ParameterError, Parameters
+from ..params import ParameterError, Parameters, real_number, whole_number
 from ..profiles import ShearData
 from ..solvers import Solver, Trajectory, integrate
 from .dataset import run_to_dataset
@@ -287,8 +287,21 @@ def simulate(
         The shear-rate data for ``params.shear == "profile"`` (see
         :class:`~granmix.profiles.UserShear`).
     """
-    params = params or Parameters()
+    params = Parameters() if params is None else params
+    if not isinstance(params, Parameters):
+        raise ParameterError(
+            f"params must be a granmix.Parameters, got {params!r}; build one with "
+            "Parameters(...) or Parameters.from_mapping({...})"
+        )
+    if solver is not None and not isinstance(solver, Solver):
+        raise ParameterError(f"solver must be a granmix.Solver, got {solver!r}")
     solver = solver or Solver(method=method)
+    if nz is not None:
+        nz = whole_number("nz", nz)
+    if t_end is not None:
+        t_end = real_number("t_end", t_end)
+        if not t_end > 0:
+            raise ParameterError(f"t_end={t_end!r} s is outside the accepted range (0, inf)")
     if not isinstance(ic, str):
         phi0 = check_initial_profile(ic, nz)
         nz = phi0.size
@@ -302,8 +315,6 @@ def simulate(
     if ic_name != "user":
         phi0 = initial_profile(ic, model.grid, params.small_fraction)
     if t_end is not None:
-        if not (np.isfinite(t_end) and t_end > 0):
-            raise ParameterError(f"t_end={t_end!r} s is outside the accepted range (0, inf)")
         t_end = t_end / model.seconds_per_t_diff
     traj = integrate(model, phi0, solver, t_end)
     if throw and not traj.success:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..params import ParameterError
+from ..params import ParameterError, real_number, whole_number
 
 __all__ = ["METHODS", "Method", "Observer", "Solver", "Trajectory"]
 
@@ -145,23 +145,23 @@ class Solver:
         missing = METHODS[self.method].missing()
         if missing:
             raise ParameterError(missing)
+        # canonical types (numpy scalars welcome), so equal settings spelled 10 or 10.0 give
+        # equal case ids
         for name in ("rtol", "atol", "steady_tol", "t_max_diff"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+            v = real_number(name, getattr(self, name))
+            if not v > 0:
                 raise ParameterError(f"{name}={v!r} is outside the accepted range (0, inf)")
+            object.__setattr__(self, name, v)
+        for name in ("max_steps", "n_out"):
+            object.__setattr__(self, name, whole_number(name, getattr(self, name)))
         if not (1e-14 <= self.rtol < 1):
             raise ParameterError(f"rtol={self.rtol:g} is outside the accepted range [1e-14, 1)")
-        if int(self.max_steps) < 1:
+        if self.max_steps < 1:
             raise ParameterError(
                 f"max_steps={self.max_steps} is outside the accepted range [1, inf)"
             )
-        if int(self.n_out) < 3:
+        if self.n_out < 3:
             raise ParameterError(f"n_out={self.n_out} is outside the accepted range [3, inf)")
-        # canonical types, so equal settings spelled 10 or 10.0 give equal case ids
-        for name in ("rtol", "atol", "steady_tol", "t_max_diff"):
-            object.__setattr__(self, name, float(getattr(self, name)))
-        for name in ("max_steps", "n_out"):
-            object.__setattr__(self, name, int(getattr(self, name)))
 
 
 @dataclass

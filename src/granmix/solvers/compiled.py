@@ -11,6 +11,9 @@ from ..params import ParameterError
 from .base import _MESSAGES, Array, Observer, Solver, Trajectory
 from .dense import T_REF_FAST, _Sampler, hermite_states
 
+#: memory for the compiled engine's per-step records of one run (states and rates) [bytes]
+RECORD_BYTES = 2**30
+
 
 def integrate_compiled(
     model: SegregationModel,
@@ -28,7 +31,10 @@ def integrate_compiled(
             f"method='EXTRAP' supports the built-in closures only, not {model.closure.name!r}; "
             "use method='BDF'"
         )
-    max_steps = min(int(solver.max_steps), 200_000)
+    # the engine keeps every step's state and rate (for dense output): 2 x 8 bytes per cell per
+    # step, held within RECORD_BYTES; steps beyond what fits end the run with a plain message
+    records = max(RECORD_BYTES // (16 * model.grid.nz) - 2, 1)
+    max_steps = min(int(solver.max_steps), 200_000, records)
     start = time.perf_counter()
     out = integrate_one(
         phi0,
@@ -47,6 +53,12 @@ def integrate_compiled(
     t_nodes = out["t"]
     t_last = float(t_nodes[-1])
     message = _MESSAGES[status].format(tol=solver.steady_tol, max_steps=max_steps, t=t_last)
+    if status == "max_steps" and max_steps == records < int(solver.max_steps):
+        message = (
+            f"the step records are full at t_D={t_last:.6g}: {max_steps} steps of nz = "
+            f"{model.grid.nz} cells fill the {RECORD_BYTES / 2**30:g} GiB that EXTRAP keeps for "
+            "its dense output; use method='BDF' (no per-step states) or a coarser grid"
+        )
     if status not in ("steady", "t_end"):
         status = "failed"
     if status == "failed":

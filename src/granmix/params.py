@@ -76,19 +76,22 @@ FIELD_DOCS: dict[str, str] = {
 }
 
 
-def real_number(name: str, value: Any) -> float:
-    """``value`` as a finite float (numpy scalars welcome); a ParameterError naming ``name``."""
+def real_number(name: str, value: Any, finite: bool = True) -> float:
+    """``value`` as a float (numpy scalars welcome), finite unless ``finite=False``; a
+    ParameterError naming ``name`` for anything else (strings, lists, None)."""
+    if not finite and isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        return float(value)
     return _check_finite(name, value)
 
 
 def whole_number(name: str, value: Any) -> int:
     """``value`` as an int: an integer or an integral float (250.0), never 250.7, "250" or True."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+        raise ParameterError(f"{name} must be an integer (a whole number), got {value!r}")
     if isinstance(value, (float, np.floating)) and not (
         math.isfinite(value) and float(value).is_integer()
     ):
-        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+        raise ParameterError(f"{name} must be an integer (a whole number), got {value!r}")
     return int(value)
 
 

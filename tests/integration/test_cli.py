@@ -143,7 +143,7 @@ BAD_CLI = [
     (["run", "--size-ratio", "abc"], "Invalid value for '--size-ratio'"),
     (["run", "--ic", "sideways"], "Invalid value for '--ic'"),
     (["run", "--method", "Euler"], "Invalid value for '--method'"),
-    (["run", "--nz", "4"], "nz=4 is outside the accepted range [8, inf)"),
+    (["run", "--nz", "4"], "nz=4 is outside the accepted range [8, 1000000]"),
     (["run", "--nz", "100", "--size-ratio", "5"], "use nz >= 146"),
     (["run", "--t-end", "-5"], "t_end=-5.0 s is outside"),
     (["run", "--param", "p0=-1"], "p0=-1 is outside the accepted range (0, inf)"),

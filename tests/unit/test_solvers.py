@@ -182,7 +182,7 @@ def test_bad_solver_settings(kwargs, message):
     "kwargs, message",
     [
         ({"ic": "upside-down"}, "ic='upside-down' is not known"),
-        ({"nz": 4}, r"nz=4 is outside the accepted range \[8, inf\)"),
+        ({"nz": 4}, r"nz=4 is outside the accepted range \[8, 1000000\]"),
         ({"nz": 100.5}, "nz must be an integer"),
         ({"t_end": -1.0}, r"t_end=-1.0 s is outside"),
         ({"t_end": float("nan")}, "t_end=nan s is outside"),

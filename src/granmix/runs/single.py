@@ -299,8 +299,8 @@ def simulate(
     if nz is not None:
         nz = whole_number("nz", nz)
     if t_end is not None:
-        t_end = real_number("t_end", t_end)
-        if not t_end > 0:
+        t_end = real_number("t_end", t_end, finite=False)
+        if not (np.isfinite(t_end) and t_end > 0):
             raise ParameterError(f"t_end={t_end!r} s is outside the accepted range (0, inf)")
     if not isinstance(ic, str):
         phi0 = check_initial_profile(ic, nz)

@@ -6,6 +6,7 @@ Time inside every solver is the diffusive time t_D = t D_ref / h^2.
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -148,9 +149,10 @@ class Solver:
         # canonical types (numpy scalars welcome), so equal settings spelled 10 or 10.0 give
         # equal case ids
         for name in ("rtol", "atol", "steady_tol", "t_max_diff"):
-            v = real_number(name, getattr(self, name))
-            if not v > 0:
-                raise ParameterError(f"{name}={v!r} is outside the accepted range (0, inf)")
+            given = getattr(self, name)
+            v = real_number(name, given, finite=False)
+            if not (math.isfinite(v) and v > 0):
+                raise ParameterError(f"{name}={given!r} is outside the accepted range (0, inf)")
             object.__setattr__(self, name, v)
         for name in ("max_steps", "n_out"):
             object.__setattr__(self, name, whole_number(name, getattr(self, name)))

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from granmix import Grid, Parameters, SegregationModel, simulate
+from granmix import Grid, Parameters, SegregationModel, SolverError, simulate
 from granmix.exact.steady import UniformSteadyState
 
 H = Parameters().layer_height
@@ -85,3 +85,21 @@ def test_file_says_which_exact_state(changes, kind):
     run = simulate(Parameters(**changes), ic="unstable", nz=100)
     assert run.to_dataset().attrs["exact_steady_state"].startswith(kind + ":")
     assert math.isfinite(run.S_inf_exact) and math.isfinite(run.delta_m_exact)
+
+
+@pytest.mark.parametrize("ic", ["stable", "unstable"])
+def test_a_state_that_has_not_moved_is_not_reported_steady(ic):
+    # a band of h/90 under the top wall: at mid-layer the shear rate is e^-45 of its mean, the
+    # interface does not move, and the rate test alone called the start "steady" after one step
+    run = simulate(Parameters(shear="band", shear_band_width=0.001), ic=ic, throw=False)
+    assert run.status == "failed"
+    assert "from the exact steady S_inf" in run.trajectory.message
+    with pytest.raises(SolverError, match="evolves far more slowly"):
+        simulate(Parameters(shear="band", shear_band_width=0.001), ic=ic)
+
+
+def test_a_run_started_at_its_exact_steady_state_is_steady():
+    p = Parameters(size_ratio=2.0)
+    start = simulate(p, nz=250).exact.cell_averages(250)
+    run = simulate(p, ic=start)
+    assert run.status == "steady"

@@ -11,6 +11,7 @@ Time units (all three are in every result):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -248,6 +249,40 @@ class Run:
         return run_to_dataset(self)
 
 
+#: A run that stops as steady with S this far from the exact steady S_inf, having covered less
+#: than half the way to it from S(0), has not reached it.
+STEADY_S_TOL = 1e-2
+
+
+def _check_steady(traj: Trajectory, states: SteadyStates, model: SegregationModel) -> Trajectory:
+    """Refuse a "steady" stop far from the exact steady state (a state that has not moved).
+
+    The steady test compares the largest rate with the reference transport time. Where the shear
+    nearly vanishes (a narrow band under the top wall: e^-45 of its mean at mid-layer for a band
+    of h/90) the interface evolves far more slowly than that time, and after one step nothing
+    seems to move; such a stop is reported as a failure, with the distance to the exact state.
+    """
+    exact = float(states.S_inf[0])  # NaN where no exact steady state exists
+    if traj.status != "steady" or not np.isfinite(exact):
+        return traj
+    s_end = float(degree_of_segregation(traj.phi[-1], model.params.small_fraction))
+    s_start = float(degree_of_segregation(traj.phi[0], model.params.small_fraction))
+    # a grid too coarse for the layer leaves S off by its discretisation error (1e-2 under a
+    # lithostatic top at high Pe), but the run has covered the way from S(0) to S_inf; a state
+    # that has not moved has covered none of it
+    covered = abs(s_start - s_end) / max(abs(s_start - exact), 1e-300)
+    if abs(s_end - exact) <= STEADY_S_TOL or covered >= 0.5:
+        return traj
+    t_hat = float(traj.t[-1]) * model.t_hat_per_t_diff
+    message = (
+        f"the rate fell below steady_tol at t_hat={t_hat:.3g} after {traj.n_steps} steps, but "
+        f"S = {s_end:.4g} is {abs(s_end - exact):.3g} from the exact steady S_inf = {exact:.4g}: "
+        "part of the layer evolves far more slowly than the reference time (where the shear "
+        "rate nearly vanishes); run to a t_end or widen the shear band"
+    )
+    return dataclasses.replace(traj, status="failed", message=message)
+
+
 def simulate(
     params: Parameters | None = None,
     ic: str | ArrayLike = "stable",
@@ -317,7 +352,8 @@ def simulate(
     if t_end is not None:
         t_end = t_end / model.seconds_per_t_diff
     traj = integrate(model, phi0, solver, t_end)
+    states = SteadyStates([model.closure], [phi0])
+    traj = _check_steady(traj, states, model)
     if throw and not traj.success:
         raise SolverError(traj.message)
-    states = SteadyStates([model.closure], [phi0])
     return Run(params, ic_name, model, solver, traj, phi0, states[0], states.reason[0])

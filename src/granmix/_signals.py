@@ -68,4 +68,8 @@ def handle_sigterm() -> Callable[[], None]:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:
         return lambda: None
-    return lambda: signal.signal(signal.SIGTERM, previous)
+
+    def restore() -> None:
+        signal.signal(signal.SIGTERM, previous)
+
+    return restore

@@ -37,7 +37,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple
+from typing import ClassVar, Literal, NamedTuple, cast, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -68,6 +68,8 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+#: integer positions of cases in a stacked form (see :meth:`PecletForm.take`)
+Index = NDArray[np.intp]
 
 
 def peclet_prefactor(params: Parameters) -> float:
@@ -141,7 +143,7 @@ class PecletForm(ABC):
         return np.max(self.kappa(phi), axis=0)
 
     @abstractmethod
-    def take(self, index: ArrayLike) -> PecletForm:
+    def take(self, index: Index) -> PecletForm:
         """The cases at ``index`` of a stacked form."""
 
     @classmethod
@@ -209,12 +211,13 @@ class LinearPeclet(PecletForm):
         ratio = np.where(np.abs(x) < 1e-12, 1.0, np.log1p(x) / np.where(x == 0, 1.0, x))
         return (phi0 - phi1) / den * ratio
 
-    def take(self, index: ArrayLike) -> LinearPeclet:
+    def take(self, index: Index) -> LinearPeclet:
         return LinearPeclet(self.a[index], self.b[index])
 
     @classmethod
     def stack(cls, forms: Sequence[PecletForm]) -> LinearPeclet:
-        return cls(np.array([f.a for f in forms]), np.array([f.b for f in forms]))  # type: ignore[attr-defined]
+        same = cast("Sequence[LinearPeclet]", forms)  # one stack_key: all are LinearPeclet
+        return cls(np.array([f.a for f in same]), np.array([f.b for f in same]))
 
 
 @dataclass(frozen=True)
@@ -242,12 +245,13 @@ class SchlickPeclet(PecletForm):
         k = self.P * inv**2
         return k, 2.0 * self.chi * k * inv, 6.0 * self.chi**2 * k * inv**2
 
-    def take(self, index: ArrayLike) -> SchlickPeclet:
+    def take(self, index: Index) -> SchlickPeclet:
         return SchlickPeclet(self.P[index], self.chi[index])
 
     @classmethod
     def stack(cls, forms: Sequence[PecletForm]) -> SchlickPeclet:
-        return cls(np.array([f.P for f in forms]), np.array([f.chi for f in forms]))  # type: ignore[attr-defined]
+        same = cast("Sequence[SchlickPeclet]", forms)  # one stack_key: all are SchlickPeclet
+        return cls(np.array([f.P for f in same]), np.array([f.chi for f in same]))
 
 
 class ClosurePeclet(PecletForm):
@@ -265,7 +269,7 @@ class ClosurePeclet(PecletForm):
     def kappa(self, phi: ArrayLike) -> Array:
         return self.closure.kappa(phi)
 
-    def take(self, index: ArrayLike) -> ClosurePeclet:
+    def take(self, index: Index) -> ClosurePeclet:
         return self
 
     @classmethod
@@ -330,6 +334,18 @@ class Closure(ABC):
         phi = np.asarray(phi, dtype=float)
         return self._diffusivity(phi, self.shear_rate(z_hat))
 
+    @overload
+    def coefficients(
+        self, phi: ArrayLike, z_hat: ArrayLike, derivatives: Literal[True] = ...
+    ) -> tuple[Array, Array, Array, Array]: ...
+    @overload
+    def coefficients(
+        self, phi: ArrayLike, z_hat: ArrayLike, derivatives: Literal[False]
+    ) -> tuple[Array, None, Array, None]: ...
+    @overload
+    def coefficients(
+        self, phi: ArrayLike, z_hat: ArrayLike, derivatives: bool
+    ) -> tuple[Array, Array | None, Array, Array | None]: ...
     def coefficients(
         self, phi: ArrayLike, z_hat: ArrayLike, derivatives: bool = True
     ) -> tuple[Array, Array | None, Array, Array | None]:

@@ -186,9 +186,9 @@ def hermite(
     d1: float,
     dd0: float | None = None,
     dd1: float | None = None,
-):
+) -> Callable[[ArrayLike], Array]:
     """Hermite interpolant on [t0, t1] (cubic, or quintic with second derivatives)."""
-    dd = None if dd0 is None else [dd0, dd1]
+    dd = None if dd0 is None else np.array([dd0, dd1], dtype=float)
     return lambda t: hermite_eval([t0, t1], [y0, y1], [d0, d1], t, dd)
 
 

@@ -37,12 +37,12 @@ class Grid:
     @cached_property
     def centres(self) -> NDArray[np.float64]:
         """Cell centres z_hat_i = (i + 1/2) dz."""
-        return (np.arange(self.nz) + 0.5) * self.dz
+        return (np.arange(self.nz, dtype=np.float64) + 0.5) * self.dz
 
     @cached_property
     def faces(self) -> NDArray[np.float64]:
         """All faces, walls included: z_hat = i dz, i = 0..nz."""
-        return np.arange(self.nz + 1) * self.dz
+        return np.arange(self.nz + 1, dtype=np.float64) * self.dz
 
     @cached_property
     def interior_faces(self) -> NDArray[np.float64]:

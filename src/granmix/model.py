@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Literal, NamedTuple, overload
 
 import numpy as np
 import scipy.sparse as sp
@@ -139,6 +139,14 @@ class SegregationModel:
         self.upwind_faces = int(np.count_nonzero(self.theta))
 
     # ------------------------------------------------------------------ coefficients on faces
+    @overload
+    def _face_coefficients(
+        self, phi_f: Array, derivatives: Literal[True] = ...
+    ) -> tuple[Array, Array, Array, Array]: ...
+    @overload
+    def _face_coefficients(
+        self, phi_f: Array, derivatives: Literal[False]
+    ) -> tuple[Array, None, Array, None]: ...
     def _face_coefficients(
         self, phi_f: Array, derivatives: bool = True
     ) -> tuple[Array, Array | None, Array, Array | None]:
@@ -147,6 +155,7 @@ class SegregationModel:
         s, d = self._s_scale * f, dd / self.D_ref
         if not derivatives:
             return s, None, d, None
+        assert df is not None and ddd is not None  # asked for
         return s, self._s_scale * df, d, ddd / self.D_ref
 
     def face_terms(self, phi: Array) -> tuple[Array, Array, Array]:

@@ -66,6 +66,8 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+#: integer positions of cases in a stacked form (see :meth:`DepthFactor.take`)
+Index = NDArray[np.intp]
 #: what ``shear=profile`` accepts: samples on [0, h], (z [m], gdot) pairs, or gdot(z [m])
 ShearData = ArrayLike | Callable[[Array], ArrayLike]
 
@@ -94,7 +96,7 @@ class DepthFactor:
         """Many cases in one (first axis = cases)."""
         return cls(np.array([f.c0 for f in factors]), np.array([f.c1 for f in factors]))
 
-    def take(self, index: ArrayLike) -> DepthFactor:
+    def take(self, index: Index) -> DepthFactor:
         """The cases at ``index`` (of a stacked factor; any shape, to broadcast with heights)."""
         return DepthFactor(self.c0[index], self.c1[index])
 
@@ -284,7 +286,7 @@ class UserShear(ShearProfile):
     def __init__(self, params: Parameters, data: ShearData) -> None:
         super().__init__(params)
         h = params.layer_height
-        self._func: Callable[[Array], Array] | None = None
+        self._func: Callable[[Array], ArrayLike] | None = None
         if callable(data):
             self._func = data
             zs = np.linspace(0.0, h, 257)

@@ -158,7 +158,8 @@ def _images(z: np.ndarray, t: float, Pe: float, terms, big: float):
     """
     sig = np.sqrt(2.0 * t / Pe)
     n_img = int(np.ceil(5.0 * sig)) + 1
-    logs, wts = [], []
+    log_list: list[np.ndarray] = []
+    wts: list[tuple[float, float]] = []
     for lg, s, a, p, q in terms:
         for m in range(-n_img, n_img + 1):  # translate by 2m, and reflect about m
             for lg2, s2, a2, p2, q2 in (
@@ -167,9 +168,9 @@ def _images(z: np.ndarray, t: float, Pe: float, terms, big: float):
             ):
                 mu = z + 2.0 * a2 * t / Pe
                 lq = lg2 + a2 * (z - p2) + (a2 * a2 / Pe - 0.25 * Pe) * t
-                logs.append(lq + _log_dndtr((p2 - mu) / sig, (q2 - mu) / sig))
+                log_list.append(lq + _log_dndtr((p2 - mu) / sig, (q2 - mu) / sig))
                 wts.append((s2, a2))
-    logs = np.array(logs)
+    logs = np.array(log_list)
     top = max(float(logs.max()), -big)
     ps, dps = _psi_s(z, Pe, big + top)
     ex = np.exp(logs - top)

@@ -67,6 +67,8 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+#: integer positions of cases (rows of the stacked parameters)
+Index = NDArray[np.intp]
 #: more cases than this share the closed form's RK2 predictor along z (one Python step per
 #: height, which pays only when it serves many cases)
 _PREDICTOR_CASES = 32
@@ -102,21 +104,21 @@ def invert_G(
         iterate is then exact to round-off.
     """
     w = np.asarray(w, dtype=float)
-    u = np.asarray(u, dtype=float)
-    if u.shape != w.shape:
-        u = np.broadcast_to(u, w.shape)
+    x: Array = np.asarray(u, dtype=float)  # the iterate u
+    if x.shape != w.shape:
+        x = np.broadcast_to(x, w.shape)
     fin = np.isfinite(w)
     whole = bool(np.all(fin))
     if not whole:
-        target, w, u = w, np.where(fin, w, 0.0), np.where(fin & np.isfinite(u), u, 0.0)
-    g, kap = G_kappa(u)
+        target, w, x = w, np.where(fin, w, 0.0), np.where(fin & np.isfinite(x), x, 0.0)
+    g, kap = G_kappa(x)
     res = g - w
     for _ in range(max_iter):
         step = res * kap
-        if np.all(np.abs(step) <= tol * (1.0 + np.abs(u))):
-            u = u - step
+        if np.all(np.abs(step) <= tol * (1.0 + np.abs(x))):
+            x = x - step
             break
-        trial = u - step
+        trial = x - step
         g, kap = G_kappa(trial)
         new = g - w
         if damped:
@@ -125,12 +127,12 @@ def invert_G(
                 if not np.any(worse):
                     break
                 step = np.where(worse, 0.5 * step, step)
-                trial = np.where(worse, u - step, trial)
+                trial = np.where(worse, x - step, trial)
                 g2, k2 = G_kappa(trial)
                 new, kap = np.where(worse, g2 - w, new), np.where(worse, k2, kap)
                 worse = np.abs(new) > np.abs(res)
-        u, res = trial, new
-    return u if whole else np.where(fin, u, target)
+        x, res = trial, new
+    return x if whole else np.where(fin, x, target)
 
 
 def _asymptote_start(form: PecletForm, w: Array) -> Array:
@@ -364,19 +366,19 @@ class _Separable:
         start = _asymptote_start(form, w) if guess is None else guess
         return invert_G(form.G_kappa, w, start, tol=1e-14, damped=self._damped)
 
-    def _u(self, z: Array, rows: Array, guess: Array | None = None) -> Array:
+    def _u(self, z: Array, rows: Index, guess: Array | None = None) -> Array:
         """u at heights z of the cases ``rows`` (broadcast together)."""
         w = self.z0[rows] - self.depth.take(rows).Pi(z)
         return self._invert(self.form.take(rows), w, guess)
 
-    def logit(self, z: ArrayLike, rows: Array) -> Array:
+    def logit(self, z: ArrayLike, rows: Index) -> Array:
         """u (NaN below z_lo) at heights z (common (m,) or one row per case) of cases ``rows``."""
         z = np.asarray(z, dtype=float)
         r = rows[:, None]
         u = self._u(z if z.ndim > 1 else z[None, :], r)
         return np.where(z >= self.z_lo[r], u, np.nan)
 
-    def profile(self, z: ArrayLike, rows: Array) -> Array:
+    def profile(self, z: ArrayLike, rows: Index) -> Array:
         """phi_s (cases, m); below z_lo the frozen initial cell averages (if given)."""
         z = np.asarray(z, dtype=float)
         phi = expit(self.logit(z, rows))
@@ -395,8 +397,9 @@ class _Separable:
         self._u_q = np.where(np.isfinite(u), u, -745.0)
         phi = expit(u)
         dphi = phi * (1.0 - phi) * self._form_q.kappa(phi)
-        mass = np.bincount(self._rq, self._wq * phi, self.n)
-        return mass, np.bincount(self._rq, self._wq * dphi, self.n)
+        # with weights, bincount sums floats (numpy's stubs type it as counts)
+        mass = np.asarray(np.bincount(self._rq, self._wq * phi, self.n), dtype=np.float64)
+        return mass, np.asarray(np.bincount(self._rq, self._wq * dphi, self.n), dtype=np.float64)
 
     def _solve_mass(self) -> Array:
         """z0 with int_{z_lo}^1 phi dz = mass, by bracketing and safeguarded Newton (every case
@@ -436,7 +439,7 @@ class _Separable:
         return z
 
     # ------------------------------------------------------------------ diagnostics
-    def cell_averages(self, nz: int, rows: Array, n_gauss: int = 8) -> Array:
+    def cell_averages(self, nz: int, rows: Index, n_gauss: int = 8) -> Array:
         """Exact cell averages on an nz grid (the finite-volume solution's unknowns)."""
         nodes, half, w = _cell_nodes(nz, self.z_lo[rows], n_gauss)
         flowing = half * (self.profile(nodes, rows).reshape(rows.size, nz, n_gauss) @ w)
@@ -463,7 +466,7 @@ class _Separable:
         return steady_segregation(mean, mixed, self.k)
 
     def _derivatives(
-        self, z: Array, rows: Array, guess: Array | None = None
+        self, z: Array, rows: Index, guess: Array | None = None
     ) -> tuple[Array, Array, Array, Array]:
         """(phi', phi'', phi''') of the exact profile at flowing heights z of cases rows, and u."""
         u = self._u(z, rows, guess)
@@ -628,7 +631,7 @@ class SteadyStates:
         self,
         uniform: Callable[[float], ArrayLike],
         closed: Callable[[_ClosedForm], Array],
-        separable: Callable[[_Separable, Array], Array],
+        separable: Callable[[_Separable, Index], Array],
         shape: tuple[int, ...] = (),
     ) -> Array:
         """One result for every case: NaN where there is no steady state."""

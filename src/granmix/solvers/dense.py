@@ -74,7 +74,7 @@ class _Lattice:
                 break
             self.t, self.y = self.t[::2], self.y[::2]
             self.du *= 2.0
-        return np.arange(len(self.t), n_total) * self.du
+        return np.arange(len(self.t), n_total, dtype=np.float64) * self.du
 
     def add(self, t: Array, y: Array) -> None:
         self.t.extend(float(v) for v in t)

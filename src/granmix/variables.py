@@ -14,13 +14,13 @@ may name the run's axes after its own coordinates (``t_hat``, ``z_hat``): see :f
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike
 
-__all__ = ["VariableSpec", "VARIABLES", "SCALAR_VARIABLES", "variable"]
+__all__ = ["VariableSpec", "VARIABLES", "SCALAR_VARIABLES", "Dims", "variable"]
 
 
 @dataclass(frozen=True)
@@ -162,6 +162,15 @@ SCALAR_VARIABLES: tuple[str, ...] = (
     "tau_seg_hat",
     "tau_seg_diff",
 )
+
+
+class Dims(TypedDict, total=False):
+    """The dimension keywords of :func:`variable`, for a dataset that passes the same ones to many
+    calls (``dims: Dims = {"over": ("case",), "height": "z_hat"}``, then ``**dims``)."""
+
+    over: tuple[str, ...]
+    time: str
+    height: str
 
 
 def variable(

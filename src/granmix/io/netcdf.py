@@ -56,4 +56,4 @@ def open_dataset(path: str | os.PathLike) -> xr.Dataset:
 def variable_names(path: str | os.PathLike) -> set[str]:
     """The names of the variables (and coordinates) in a NetCDF file, without reading data."""
     with _local_io(), xr.open_dataset(path, engine="netcdf4") as ds:
-        return set(ds.variables)
+        return {str(name) for name in ds.variables}  # NetCDF names are strings

@@ -24,7 +24,7 @@ from ..initial import initial_profile
 from ..model import FastForm, SegregationModel, static_cells
 from ..params import ParameterError, Parameters
 from ..solvers import Solver
-from ..variables import variable
+from ..variables import Dims, variable
 
 __all__ = ["simulate_batch", "steady_batch"]
 
@@ -101,8 +101,8 @@ def simulate_batch(
     for lo in range(0, n, _CHUNK):
         idx = range(lo, min(lo + _CHUNK, n))
         models = [SegregationModel(params[i], grid) for i in idx]
-        forms = [m.fast_form() for m in models]
-        if any(f is None for f in forms):
+        forms = [f for f in (m.fast_form() for m in models) if f is not None]
+        if len(forms) != len(models):
             raise ParameterError("simulate_batch supports the built-in closures only")
         stack = FastForm.stack(forms)
         phi0 = np.array([initial_profile(ics[i], grid, params[i].small_fraction) for i in idx])
@@ -141,15 +141,15 @@ def simulate_batch(
             out["tau_seg_diff"][i], out["tau_seg_hat"][i] = seg, seg * per[j]
             out["tau_seg"][i] = seg * m.seconds_per_t_diff
             out["t_steady_diff"][i] = t_rec[-1]
-    over = {"over": ("case",), "time": "t_hat", "height": "z_hat"}
+    over: Dims = {"over": ("case",), "time": "t_hat", "height": "z_hat"}
     data = {name: variable(name, v, **over) for name, v in out.items()}
-    held = {"comment": "on a common t_hat grid, held at S_inf after steady state"}
-    data["S"] = variable("S", S, **over, **held)
-    data["M"] = variable("M", 1.0 - S, **over, **held)
+    held = "on a common t_hat grid, held at S_inf after steady state"
+    data["S"] = variable("S", S, **over, comment=held)
+    data["M"] = variable("M", 1.0 - S, **over, comment=held)
     data["phi_s_final"] = variable("phi_s_final", final, **over)
     data["status"] = variable("status", status.astype(str), dtype=None, **over)
     data["n_steps"] = variable("n_steps", n_steps, dtype=None, **over)
-    coords = {
+    coords: dict[str, xr.Variable | tuple[str, np.ndarray]] = {
         "t_hat": variable("t_hat", t_out, time="t_hat"),
         "z_hat": variable("z_hat", grid.centres, height="z_hat"),
         "ic": variable("ic", np.array(ics, dtype=str), dtype=None, **over),
@@ -198,7 +198,7 @@ def _steady_dataset(
     params: list[Parameters], pe: Array, s_inf: Array, delta: Array, profile: Array, zc: Array
 ) -> xr.Dataset:
     # the steady states are exact: described by the table's *_exact entries
-    over = {"over": ("case",), "height": "z_hat"}
+    over: Dims = {"over": ("case",), "height": "z_hat"}
     return xr.Dataset(
         {
             "Pe": variable("Pe", pe, **over),

@@ -300,7 +300,7 @@ def simulate(
             nz = required_nz(params)
     model = SegregationModel(params, Grid(nz), shear_profile=shear_profile)
     if ic_name != "user":
-        phi0 = initial_profile(ic, model.grid, params.small_fraction)
+        phi0 = initial_profile(ic_name, model.grid, params.small_fraction)
     if t_end is not None:
         if not (np.isfinite(t_end) and t_end > 0):
             raise ParameterError(f"t_end={t_end!r} s is outside the accepted range (0, inf)")

@@ -8,7 +8,7 @@ from ..model import SegregationModel
 from ..params import ParameterError
 from .base import METHODS, Array, Observer, Solver, Trajectory
 from .compiled import integrate_compiled
-from .scipy_loop import ScipyStepper, integrate_stepped
+from .scipy_loop import ScipyStepper, StepperFactory, integrate_stepped
 
 __all__ = ["integrate"]
 
@@ -44,8 +44,11 @@ def integrate(
     engine = METHODS[solver.method].engine
     if engine == "compiled":
         return integrate_compiled(model, phi0, solver, t_end, observer, rate_scale)
+    stepper: StepperFactory
     if engine == "cvode":
-        from .cvode import CvodeStepper as stepper  # imports scikit-sundae
+        from .cvode import CvodeStepper  # imports scikit-sundae
+
+        stepper = CvodeStepper
     else:
         stepper = ScipyStepper
     return integrate_stepped(model, phi0, solver, t_end, observer, rate_scale, stepper)

@@ -83,7 +83,7 @@ class Case:
                     f"t_end={self.t_end!r} is outside the accepted range (0, inf) seconds"
                 )
             object.__setattr__(self, "t_end", t_end)
-        nz = self.nz
+        nz: Any = self.nz  # checked here: a sweep file or a caller may give any value
         integral = isinstance(nz, float) and nz.is_integer()
         if isinstance(nz, bool) or not (isinstance(nz, (int, np.integer)) or integral):
             raise ParameterError(f"nz={nz!r} must be a whole number of cells")
@@ -294,10 +294,10 @@ def _executor(workers: int, scheduler: str | None, runs: Path):
             max_workers=workers, initializer=_exit_with_parent, initargs=(os.getpid(),)
         )
 
-        def close() -> None:
+        def close_pool() -> None:
             pool.shutdown(wait=True, cancel_futures=True)
 
-        return (lambda c: pool.submit(_run_case_safely, c, local)), cf.as_completed, close
+        return (lambda c: pool.submit(_run_case_safely, c, local)), cf.as_completed, close_pool
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover
@@ -316,7 +316,7 @@ def _executor(workers: int, scheduler: str | None, runs: Path):
         except OSError as exc:
             raise ParameterError(f"cannot reach the scheduler {scheduler!r}: {exc}") from None
 
-    def close() -> None:
+    def close_client() -> None:
         client.close()
         if cluster is not None:
             cluster.close()
@@ -325,7 +325,7 @@ def _executor(workers: int, scheduler: str | None, runs: Path):
     return (
         (lambda c: client.submit(_run_case_safely, c, target, pure=False)),
         as_completed,
-        close,
+        close_client,
     )
 
 

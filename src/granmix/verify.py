@@ -46,7 +46,7 @@ from .closures import make_closure
 from .diagnostics import hermite_eval
 from .exact.colehopf import cole_hopf_segregation
 from .exact.inviscid import inviscid_minimum, inviscid_segregation
-from .exact.steady import ExactSteadyState
+from .exact.steady import ExactSteadyState, SeparableSteadyState, UniformSteadyState
 from .grid import Grid
 from .model import SegregationModel
 from .params import Parameters
@@ -135,7 +135,9 @@ def measured_order(nzs: Sequence[int], errors: Sequence[float]) -> float:
     return float(np.polyfit(np.log(np.asarray(nzs, float)), -np.log(e), 1)[0])
 
 
-def exact_cell_averages(exact: ExactSteadyState, nz: int, n_gauss: int = 8) -> Array:
+def exact_cell_averages(
+    exact: ExactSteadyState | SeparableSteadyState | UniformSteadyState, nz: int, n_gauss: int = 8
+) -> Array:
     """Cell averages of the exact steady profile on ``nz`` equal cells of [0, 1].
 
     Composite ``n_gauss``-point Gauss-Legendre quadrature of the public
@@ -193,6 +195,7 @@ def check_steady_state(
     if exact is None:
 
         def exact(run: Run) -> Array:
+            assert run.exact is not None, run.exact_reason  # R_d > 1, the paper's closure
             return exact_cell_averages(run.exact, run.grid.nz)
 
     start = time.perf_counter()
@@ -230,7 +233,7 @@ def _run_to(params: Parameters, ic: str, nz: int, t_hat_end: float, n_out: int, 
     return simulate(params, ic=ic, nz=nz, t_end=t_hat_end * seconds_per_t_hat, solver=solver)
 
 
-def _at_times(run: Run, times: Sequence[float]) -> Array:
+def _at_times(run: Run, times: Sequence[float] | Array) -> NDArray[np.intp]:
     """Indices of the samples at ``times`` (t_hat); they must be sample times."""
     t = np.asarray(times, dtype=float)
     idx = np.searchsorted(run.t_hat, t - 1e-9)
@@ -242,7 +245,7 @@ def _at_times(run: Run, times: Sequence[float]) -> Array:
 def check_cole_hopf(
     nzs: Sequence[int] = (100, 200, 400),
     ics: Sequence[str] = ("unstable", "stable"),
-    reference: Callable[..., Array] = cole_hopf_segregation,
+    reference: Callable[..., float | Array] = cole_hopf_segregation,
     size_ratio: float = 2.0,
 ) -> tuple[list[Check], list[Run]]:
     """Check b: S(t) of the constant closure against the exact Cole-Hopf transient.
@@ -454,6 +457,12 @@ def check_bounds_and_mass(
 
 
 # --------------------------------------------------------------------------------------------- f
+def _steady_error(run: Run) -> float:
+    """max |phi - exact cell averages| of a run that has an exact steady state."""
+    assert run.exact is not None, run.exact_reason  # R_d > 1 and a flowing layer
+    return float(np.max(np.abs(run.phi_final - run.exact.cell_averages(run.grid.nz))))
+
+
 def check_models(factors: Sequence[int] = (1, 2)) -> list[Check]:
     """Check f: every closure x pressure model against its exact (separable) steady state.
 
@@ -476,8 +485,7 @@ def check_models(factors: Sequence[int] = (1, 2)) -> list[Check]:
             n0 = required_nz(p)
             nzs = [f * n0 for f in factors]
             runs = [simulate(p, ic="unstable", nz=nz) for nz in nzs]
-            errors = [float(np.max(np.abs(x.phi_final - x.exact.cell_averages(x.grid.nz))))
-                      for x in runs]  # fmt: skip
+            errors = [_steady_error(x) for x in runs]
             drift = max(x.mass_drift for x in runs)
             bound = max(max(-float(x.phi.min()), float(x.phi.max()) - 1.0) for x in runs)
             order = measured_order(nzs, errors)

@@ -35,7 +35,7 @@ from ..study.paper import (
     paper_cases,
     study_key,
 )
-from ..variables import SCALAR_VARIABLES, variable
+from ..variables import SCALAR_VARIABLES, Dims, variable
 
 __all__ = ["JobResult", "reproduce", "sweep", "load_sweep_config", "SUMMARY_COLUMNS"]
 
@@ -153,7 +153,7 @@ def reproduce(
 def _sweep_dataset(datasets: list[xr.Dataset]) -> xr.Dataset:
     """One dataset with a ``case`` dimension: parameters as coordinates, scalars as variables."""
     n = len(datasets)
-    over = {"over": ("case",), "height": "z_hat"}
+    over: Dims = {"over": ("case",), "height": "z_hat"}
     ids = [ds.attrs.get("case_id", "") for ds in datasets]
     coords: dict[str, Any] = {"case": variable("case", ids, dtype=None, **over)}
     coords["ic"] = variable("ic", [ds.attrs["ic"] for ds in datasets], dtype=None, **over)

@@ -28,7 +28,7 @@ from ..diagnostics import hermite_eval
 from ..params import Parameters
 from ..solvers import Solver
 from ..study.cases import Case
-from ..variables import SCALAR_VARIABLES, variable
+from ..variables import SCALAR_VARIABLES, Dims, variable
 
 __all__ = [
     "PAPER_SIZE_RATIOS",
@@ -172,14 +172,14 @@ def assemble_study(
         phi_exact[j] = ds["phi_s_exact"].values
         if abs(r - 2.0) < 1e-9:
             rd2[ic] = ds
-    case = {"over": ("ic", "size_ratio"), "time": "t_hat", "height": "z_hat"}
+    case: Dims = {"over": ("ic", "size_ratio"), "time": "t_hat", "height": "z_hat"}
     data = {name: variable(name, scal[name], **case) for name in SCALAR_VARIABLES}
     data["delta_m_lithostatic_estimate"] = variable("delta_m_lithostatic_estimate", lith, **case)
     for name, values in extra.items():
         data[name] = variable(name, values, **case)
-    held = {"comment": "on a common t_hat grid, held at S_inf after steady state"}
-    data["S"] = variable("S", S, **case, **held)
-    data["M"] = variable("M", 1.0 - S, **case, **held)
+    held = "on a common t_hat grid, held at S_inf after steady state"
+    data["S"] = variable("S", S, **case, comment=held)
+    data["M"] = variable("M", 1.0 - S, **case, comment=held)
     data["phi_s_final"] = variable("phi_s_final", phi_final, **case)
     data["phi_s_exact"] = variable(
         "phi_s_exact", phi_exact, over=("size_ratio",), height="z_hat"
@@ -214,13 +214,13 @@ def assemble_study(
     }
     lith_nz = set()
     for name in source:
-        values = np.full(ALL_RD.size, np.nan)
+        per_rd = np.full(ALL_RD.size, np.nan)
         for r, ds in (lithostatic or {}).items():
             matches = np.flatnonzero(np.isclose(ALL_RD, r))
             if matches.size == 1:
-                values[matches[0]] = float(ds[source[name]])
+                per_rd[matches[0]] = float(ds[source[name]])
                 lith_nz.add(int(ds.attrs["nz"]))
-        data[name] = variable(name, values, over=("size_ratio",))
+        data[name] = variable(name, per_rd, over=("size_ratio",))
     attrs = {
         "title": "granmix: the paper's 62-run study",
         "granmix_version": __version__,

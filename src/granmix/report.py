@@ -515,7 +515,7 @@ def render_report(study: xr.Dataset, elapsed: float | None = None) -> str:
         / (study["tau_m_hat_fine"] + (study["tau_m_hat_fine"] - study["tau_m_hat"]) / 3)
         - 1
     )
-    d_err = np.abs(study["delta_m"] / study["delta_m_exact"] - 1)
+    d_err = abs(study["delta_m"] / study["delta_m_exact"] - 1)  # a DataArray: .sel below
     worst_d = float(d_err.max())
     r_worst = float(d_err.sel(ic="stable").idxmax())
     out += [

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+from typing import Any
 
 import matplotlib
 
@@ -35,14 +36,14 @@ IC_NAMES = {"stable": "stable (small at the bottom)", "unstable": "unstable (sma
 IC_MARKERS = {"stable": "o", "unstable": "^"}
 RD_CMAP = "plasma"
 T2_CROP = 6.0  # Fig. 2 time axis: the transient is over by t_hat ~ 4
-EXACT = {"ls": "--", "color": "tab:orange", "lw": 1.5}
-BOX = {"fc": "white", "ec": "0.7", "alpha": 0.85}
+EXACT: dict[str, Any] = {"ls": "--", "color": "tab:orange", "lw": 1.5}  # Line2D keywords
+BOX: dict[str, Any] = {"fc": "white", "ec": "0.7", "alpha": 0.85}  # a text's bbox
 
 
 def _letter(ax: Axes, letter: str) -> None:
     """Bold panel letter just outside the top-left corner of ``ax``."""
-    kw = {"fontsize": 15, "fontweight": "bold", "ha": "right", "va": "bottom"}
-    ax.text(-0.02, 1.02, letter, transform=ax.transAxes, **kw)
+    ax.text(-0.02, 1.02, letter, transform=ax.transAxes, fontsize=15, fontweight="bold",
+            ha="right", va="bottom")  # fmt: skip
 
 
 def _save(fig: Figure, out: pathlib.Path, name: str) -> list[pathlib.Path]:
@@ -374,8 +375,7 @@ def make_figures(study: xr.Dataset, out_dir: str | os.PathLike) -> list[pathlib.
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: list[pathlib.Path] = []
-    style = {"font.size": 10, "axes.labelsize": 10, "mathtext.fontset": "dejavusans"}
-    with plt.rc_context(style):
+    with plt.rc_context({"font.size": 10, "axes.labelsize": 10, "mathtext.fontset": "dejavusans"}):
         for name, maker in [("fig2", _fig2), ("fig3", _fig3), ("fig4", _fig4), ("fig5", _fig5)]:
             paths += _save(maker(study), out, name)
     return paths

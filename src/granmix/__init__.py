@@ -7,6 +7,8 @@ The public API, re-exported by name::
     ds = run.to_dataset()          # xarray.Dataset: the run file's contract (gm.write_netcdf)
 """
 
+from typing import TYPE_CHECKING
+
 from . import diagnostics, theory
 from ._version import __version__
 from .closures import (
@@ -36,6 +38,10 @@ from .runs.batch import simulate_batch, steady_batch
 from .runs.single import Run, SolverError, simulate
 from .solvers import METHODS, Solver, Trajectory, integrate
 from .study.cases import Case, SweepResult, grid_cases, run_sweep
+
+if TYPE_CHECKING:  # imported on first use (see _LAZY); named here for type checkers
+    from .figures.paper import make_figures
+    from .figures.run import plot_run
 
 __all__ = [
     "__version__",
@@ -90,7 +96,7 @@ _LAZY = {  # names whose modules pull in matplotlib: imported on first use
 }
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> object:
     if name in _LAZY:
         import importlib
 

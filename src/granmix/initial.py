@@ -12,7 +12,7 @@ __all__ = ["INITIAL_CONDITIONS", "initial_profile", "check_initial_profile"]
 
 #: ``stable`` is the paper's "normally graded" start (small grains at the bottom, large on top);
 #: ``unstable`` its "inversely graded" start (small grains on top); ``mixed`` is uniform.
-INITIAL_CONDITIONS = ("stable", "unstable", "mixed")
+INITIAL_CONDITIONS: tuple[str, ...] = ("stable", "unstable", "mixed")
 
 
 def _fraction_below(grid: Grid, level: float) -> NDArray[np.float64]:

@@ -42,6 +42,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import log_ndtr
 
+#: a start of the Cole-Hopf solution: ``"stable"``, ``"unstable"``, or (interior breakpoints,
+#: the constant values between them)
+ColeHopfIC = str | tuple[ArrayLike, ArrayLike]
+
 _NAMED = {"stable": ([0.5], [1.0, 0.0]), "unstable": ([0.5], [0.0, 1.0])}
 _SERIES_MAX = 1000  # automatic mode counts above this: use the images (cheaper)
 _GL_NODES = 16
@@ -67,7 +71,7 @@ def _check_t(t: ArrayLike) -> np.ndarray:
     return ta
 
 
-def _parse_ic(ic) -> tuple[np.ndarray, np.ndarray]:
+def _parse_ic(ic: ColeHopfIC) -> tuple[np.ndarray, np.ndarray]:
     """Return piece edges (including 0 and 1) and the constant value on each piece."""
     if isinstance(ic, str):
         if ic not in _NAMED:
@@ -213,7 +217,7 @@ def _profile(z: np.ndarray, t: float, Pe: float, edges, values, n_modes) -> np.n
 
 
 def cole_hopf_profile(
-    z: ArrayLike, t: float, Pe: float, ic="unstable", n_modes: int | None = None
+    z: ArrayLike, t: float, Pe: float, ic: ColeHopfIC = "unstable", n_modes: int | None = None
 ) -> np.ndarray:
     """Exact concentration profile ``phi(z, t)`` from the Cole-Hopf series.
 
@@ -269,7 +273,7 @@ def _quad_rule(t: float, Pe: float, edges: np.ndarray, n_quad: int | None):
 
 
 def cole_hopf_segregation(
-    t: ArrayLike, Pe: float, ic="unstable", n_quad: int | None = None
+    t: ArrayLike, Pe: float, ic: ColeHopfIC = "unstable", n_quad: int | None = None
 ) -> float | np.ndarray:
     """Segregation index ``S(t) = 4 int_0^1 (phi - 1/2)^2 dz``.
 

@@ -348,7 +348,7 @@ def simulate(
             nz = required_nz(params)
     model = SegregationModel(params, Grid(nz), shear_profile=shear_profile)
     if ic_name != "user":
-        phi0 = initial_profile(ic, model.grid, params.small_fraction)
+        phi0 = initial_profile(ic_name, model.grid, params.small_fraction)
     if t_end is not None:
         t_end = t_end / model.seconds_per_t_diff
     traj = integrate(model, phi0, solver, t_end)

@@ -287,10 +287,15 @@ class UserShear(ShearProfile):
         super().__init__(params)
         h = params.layer_height
         self._func: Callable[[Array], ArrayLike] | None = None
+        # the data are divided by their peak before anything is integrated, so that shapes near
+        # 1e308 or 1e-320 (only the shape matters) neither overflow nor underflow
+        self._peak = 1.0
         if callable(data):
             self._func = data
             zs = np.linspace(0.0, h, 257)
-            self._check_values(self._eval_func(zs))
+            sample = self._eval_func(zs)
+            self._check_values(sample)
+            self._peak = self._peak_of(sample)
             integral = quad(
                 lambda z: float(self._eval_func(np.array([z]))[0]),
                 0.0,
@@ -329,6 +334,8 @@ class UserShear(ShearProfile):
                     "rows of (z [m], gdot [s-1])"
                 )
             self._check_values(g)
+            self._peak = self._peak_of(g)
+            g = g / self._peak
             self._z, self._g = z, g
             mask = (z >= 0) & (z <= h)
             zz = np.concatenate(([0.0], z[mask], [h]))
@@ -337,8 +344,11 @@ class UserShear(ShearProfile):
             raise ParameterError(
                 "shear_profile integrates to zero over the layer; it must be positive somewhere"
             )
-        #: factor applied to the data so that int_0^h gdot dz = u0
-        self.scale = params.u0 / integral
+        self._norm = params.u0 / integral  # applied to data / peak
+        #: factor applied to the data so that int_0^h gdot dz = u0 (may be 0 or inf in floating
+        #: point for extreme data; the profile itself is computed from the data over their peak)
+        with np.errstate(over="ignore", under="ignore"):
+            self.scale = float(np.float64(self._norm) / np.float64(self._peak))
         self._z_static, self._flows = self._where_still()
 
     def _where_still(self) -> tuple[float, bool]:
@@ -377,7 +387,17 @@ class UserShear(ShearProfile):
         """False when the data vanish at a height inside (z_static, 1): a still band."""
         return self._flows
 
+    @staticmethod
+    def _peak_of(g: Array) -> float:
+        peak = float(np.max(g))
+        if not peak > 0:
+            raise ParameterError(
+                "shear_profile integrates to zero over the layer; it must be positive somewhere"
+            )
+        return peak
+
     def _eval_func(self, z: Array) -> Array:
+        """The user's function at heights z [m], divided by its peak on a sample."""
         assert self._func is not None
         try:
             out = self._func(z)
@@ -389,7 +409,8 @@ class UserShear(ShearProfile):
             raise ParameterError(
                 f"shear_profile function returned shape {g.shape} for {z.shape} heights"
             )
-        return g
+        with np.errstate(under="ignore"):
+            return g / self._peak
 
     @staticmethod
     def _check_values(g: Array) -> None:
@@ -408,7 +429,7 @@ class UserShear(ShearProfile):
             self._check_values(g)
         else:
             g = np.interp(z, self._z, self._g)
-        return self.scale * g
+        return self._norm * g
 
     def describe(self) -> dict[str, float]:
         return {"shear_profile_scale": float(self.scale)}

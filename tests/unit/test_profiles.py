@@ -615,3 +615,19 @@ def test_steady_state_with_shear_profiles_converges_at_second_order(shear):
 def test_complex_shear_profile_refused(data):
     with pytest.raises(ParameterError, match="complex"):
         make_shear(Parameters(shear="profile"), make_pressure(Parameters()), data)
+
+
+@pytest.mark.parametrize(
+    "data",
+    [np.full(10, 1e308), np.full(10, 1e-320), lambda z: np.full_like(z, 1e-320)],
+    ids=["near-overflow", "subnormal", "subnormal-function"],
+)
+def test_extreme_but_valid_shear_data_give_the_uniform_result(data):
+    # only the shape matters: a constant near 1e308 or 1e-320 is uniform shear ("integrates to
+    # zero" and a step-size underflow before the data were divided by their peak)
+    uniform = simulate(Parameters())
+    run = simulate(Parameters(shear="profile"), shear_profile=data)
+    assert run.S_inf == pytest.approx(uniform.S_inf, abs=1e-12)
+    assert np.allclose(
+        run.model.closure.shear_profile(np.linspace(0, 1, 5)), Parameters().shear_rate
+    )

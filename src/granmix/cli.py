@@ -384,6 +384,9 @@ def main(argv: list[str] | None = None) -> None:
     except NotImplementedError as exc:
         click.echo(f"granmix: error: {exc}", err=True)
         sys.exit(2)
+    except OSError as exc:  # a full disk, a folder made read-only while the job ran
+        click.echo(f"granmix: error: {exc}", err=True)
+        sys.exit(1)
     except Exception:
         if not received():
             raise

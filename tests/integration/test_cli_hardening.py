@@ -227,3 +227,28 @@ def test_reproduce_removes_temporary_files_a_killed_run_left(tmp_path, monkeypat
     with pytest.raises(ZeroDivisionError):
         jobs.reproduce(out, progress=False)
     assert seen == [False]
+
+
+@pytest.mark.parametrize(
+    "failure",
+    [OSError(28, "No space left on device"), RuntimeError("NetCDF: HDF error")],
+    ids=["ENOSPC", "HDF"],
+)
+def test_a_disk_that_fills_mid_sweep_is_one_line_and_no_temporary_file(
+    failure, tmp_path, monkeypatch, capsys
+):
+    import xarray as xr
+
+    def full(self, *args, **kwargs):
+        raise failure
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", full)
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("[sweep.grid]\nsize_ratio = [1.5]\n")
+    out = tmp_path / "res"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--config", str(cfg), "--out", str(out), "--workers", "1", "--quiet"])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write" in err[0], err
+    assert not list(out.rglob("*.tmp"))

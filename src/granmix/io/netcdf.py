@@ -35,15 +35,24 @@ def _local_io():
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write ``ds`` to NetCDF-4 atomically (:func:`granmix.io.atomic.atomic_path`).
 
-    A reader never sees half a file, and an interrupted write leaves no file at ``path``.
+    A reader never sees half a file, and an interrupted write leaves no file at ``path``. A
+    failed write (a full disk, a folder made read-only) raises OSError naming the file; the
+    netCDF library reports those as a RuntimeError ("NetCDF: HDF error"), which is converted.
     """
     encoding = {
         name: {"zlib": True, "complevel": 4}
         for name, var in ds.data_vars.items()
         if var.ndim >= 1 and var.dtype.kind == "f"
     }
-    with atomic_path(path) as tmp, _local_io():
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+    try:
+        with atomic_path(path) as tmp, _local_io():
+            ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+    except OSError as exc:
+        raise OSError(
+            exc.errno, f"cannot write {os.fspath(path)!r}: {exc.strerror or exc}"
+        ) from exc
+    except RuntimeError as exc:  # netCDF4's HDF5 errors
+        raise OSError(f"cannot write {os.fspath(path)!r}: {exc}") from exc
     return Path(path)
 
 

@@ -252,3 +252,54 @@ def test_a_disk_that_fills_mid_sweep_is_one_line_and_no_temporary_file(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot write" in err[0], err
     assert not list(out.rglob("*.tmp"))
+
+
+@pytest.mark.parametrize("reply", [b"", b"HTTP/1.1 200 OK\r\n\r\n" + b"\xff" * 64])
+def test_a_port_that_is_not_a_dask_scheduler_is_one_line_in_bounded_time(
+    reply, tmp_path, monkeypatch, capsys
+):
+    # a web server (or anything that answers garbage) on the port: the handshake hung for
+    # minutes or raised MemoryError for a nonsense message length
+    import socket
+    import threading
+    import time
+
+    import granmix.study.cases as cases
+
+    monkeypatch.setattr(cases, "HANDSHAKE_TIMEOUT", 1.0)
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    port = server.getsockname()[1]
+    stop = threading.Event()
+
+    def serve() -> None:
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            if reply:
+                conn.sendall(reply)
+            threading.Timer(5.0, conn.close).start()
+
+    threading.Thread(target=serve, daemon=True).start()
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("[sweep.grid]\nsize_ratio = [1.5]\n")
+    out = tmp_path / "never"
+    start = time.monotonic()
+    try:
+        with pytest.raises(SystemExit) as exc:
+            main(
+                ["sweep", "--config", str(cfg), "--out", str(out), "--quiet"]
+                + ["--scheduler", f"tcp://127.0.0.1:{port}"]
+            )
+    finally:
+        stop.set()
+        server.close()
+    assert exc.value.code == 2
+    assert time.monotonic() - start < 30
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot connect to a dask scheduler" in err[0], err
+    assert not out.exists()

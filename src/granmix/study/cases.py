@@ -282,6 +282,42 @@ def _check_reachable(scheduler: str, timeout: float = 5.0) -> None:
         raise ParameterError(f"cannot reach the scheduler {scheduler!r}: {reason}") from None
 
 
+#: seconds a remote scheduler has to complete dask's handshake
+HANDSHAKE_TIMEOUT = 15.0
+
+
+def _connect(client_class: Any, scheduler: str) -> Any:
+    """A dask Client of ``scheduler``, or one clear error within ``timeout`` seconds.
+
+    A port that accepts connections but is not a dask scheduler (a web server) can keep the
+    Client's constructor waiting far beyond its own timeout, and one that sends garbage can make
+    it fail deep inside (a MemoryError for a nonsense message length): the handshake runs in a
+    daemon thread, and whatever goes wrong there is one ParameterError here.
+    """
+    import threading
+
+    timeout = HANDSHAKE_TIMEOUT
+    box: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            box["client"] = client_class(scheduler, timeout=f"{timeout:g}s")
+        except BaseException as exc:  # reported below, in the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="granmix-dask-handshake", daemon=True)
+    thread.start()
+    thread.join(2.0 * timeout)  # the Client's own timeout, then as long again
+    if "client" in box:
+        return box["client"]
+    why = (
+        f"no answer within {2.0 * timeout:g} s"
+        if thread.is_alive()
+        else f"{type(box['error']).__name__}: {box['error']}"
+    )
+    raise ParameterError(f"cannot connect to a dask scheduler at {scheduler!r} ({why})")
+
+
 def _executor(workers: int, scheduler: str | None, runs: Path):
     """(submit(case) -> future, as_completed(futures), close()) for the chosen executor.
 
@@ -311,10 +347,7 @@ def _executor(workers: int, scheduler: str | None, runs: Path):
         client = Client(cluster)
     else:
         cluster = None
-        try:
-            client = Client(scheduler, timeout="10s")
-        except OSError as exc:
-            raise ParameterError(f"cannot reach the scheduler {scheduler!r}: {exc}") from None
+        client = _connect(Client, scheduler)
 
     def close_client() -> None:
         client.close()
@@ -376,10 +409,6 @@ def _run_locked(
     from tqdm import tqdm
 
     unique = {c.id: c for c in cases}
-    runs.mkdir(parents=True, exist_ok=True)
-    # temporary files of an interrupted sweep: safe to remove, the lock says no one writes them
-    for stale in runs.glob(TEMP_GLOB):
-        stale.unlink(missing_ok=True)
     outcomes: dict[str, CaseOutcome] = {}
     todo = []
     for cid, c in unique.items():
@@ -407,14 +436,22 @@ def _run_locked(
         key=lambda c: (c.nz, c.params.size_ratio * (1.5 if c.ic == "unstable" else 1.0)),
         reverse=True,
     )
+    serial = workers == 1 and scheduler is None
+    # connect (or start the pool) before anything is created, so a scheduler that does not
+    # answer leaves no folder behind
+    executor = _executor(workers, scheduler, runs) if todo and not serial else None
+    runs.mkdir(parents=True, exist_ok=True)
+    # temporary files of an interrupted sweep: safe to remove, the lock says no one writes them
+    for stale in runs.glob(TEMP_GLOB):
+        stale.unlink(missing_ok=True)
     bar = tqdm(total=len(todo), desc="cases", unit="case", disable=not progress or not todo)
     try:
-        if todo and workers == 1 and scheduler is None:
+        if todo and serial:
             for c in todo:
                 record(c, *_run_case_safely(c))
                 bar.update()
-        elif todo:
-            submit, as_completed, close = _executor(workers, scheduler, runs)
+        elif executor is not None:
+            submit, as_completed, close = executor
             try:
                 futures = {submit(c): c for c in todo}
                 for fut in as_completed(list(futures)):

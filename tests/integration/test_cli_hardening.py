@@ -303,3 +303,34 @@ def test_a_port_that_is_not_a_dask_scheduler_is_one_line_in_bounded_time(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot connect to a dask scheduler" in err[0], err
     assert not out.exists()
+
+
+def test_a_cluster_without_workers_fails_the_unfinished_cases_after_a_bounded_wait(
+    tmp_path, monkeypatch
+):
+    # every worker lost: the sweep hung forever; now it records what is left as failed
+    import concurrent.futures as cf
+
+    import granmix.study.cases as cases
+    from granmix import Case, Parameters, run_sweep
+
+    done = cf.Future()
+    done.set_result(("failed", None, "computed elsewhere"))
+    never: list[cf.Future] = []
+
+    def submit(case):
+        if case.params.size_ratio == 1.5:
+            return done
+        never.append(cf.Future())  # a task on a worker that is gone
+        return never[-1]
+
+    monkeypatch.setattr(cases, "POLL_SECONDS", 0.1)
+    monkeypatch.setattr(cases, "WORKERLESS_SECONDS", 0.3)
+    monkeypatch.setattr(
+        cases, "_executor", lambda *a: (submit, cf.as_completed, lambda: None, lambda: False)
+    )
+    sweep = [Case(Parameters(size_ratio=r)) for r in (1.5, 2.0, 3.0)]
+    result = run_sweep(sweep, tmp_path / "res", workers=2, progress=False)
+    messages = {o.case.params.size_ratio: o.message for o in result.outcomes}
+    assert messages[1.5] == "computed elsewhere"
+    assert "no workers" in messages[2.0] and "no workers" in messages[3.0]

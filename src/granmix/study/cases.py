@@ -23,6 +23,7 @@ import itertools
 import json
 import math
 import os
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -282,6 +283,12 @@ def _check_reachable(scheduler: str, timeout: float = 5.0) -> None:
         raise ParameterError(f"cannot reach the scheduler {scheduler!r}: {reason}") from None
 
 
+#: how often a sweep that waits for results checks that its cluster still has workers [s], and
+#: how long it waits for a cluster without workers before it records the unfinished cases as
+#: failed (what finished is kept; a rerun computes the rest)
+POLL_SECONDS = 10.0
+WORKERLESS_SECONDS = 60.0
+
 #: seconds a remote scheduler has to complete dask's handshake
 HANDSHAKE_TIMEOUT = 15.0
 
@@ -333,7 +340,8 @@ def _executor(workers: int, scheduler: str | None, runs: Path):
         def close_pool() -> None:
             pool.shutdown(wait=True, cancel_futures=True)
 
-        return (lambda c: pool.submit(_run_case_safely, c, local)), cf.as_completed, close_pool
+        submit_pool = lambda c: pool.submit(_run_case_safely, c, local)  # noqa: E731
+        return submit_pool, cf.as_completed, close_pool, lambda: True
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover
@@ -355,10 +363,17 @@ def _executor(workers: int, scheduler: str | None, runs: Path):
             cluster.close()
 
     target = local if scheduler == "local" else None
+    def has_workers() -> bool:
+        try:
+            return bool(client.scheduler_info().get("workers"))
+        except Exception:  # a lost scheduler has no workers either
+            return False
+
     return (
         (lambda c: client.submit(_run_case_safely, c, target, pure=False)),
         as_completed,
         close_client,
+        has_workers,
     )
 
 
@@ -451,17 +466,39 @@ def _run_locked(
                 record(c, *_run_case_safely(c))
                 bar.update()
         elif executor is not None:
-            submit, as_completed, close = executor
+            submit, as_completed, close, has_workers = executor
             try:
-                futures = {submit(c): c for c in todo}
-                for fut in as_completed(list(futures)):
-                    case = futures[fut]
+                pending = {submit(c): c for c in todo}
+                workerless_since: float | None = None
+                while pending:
                     try:
-                        status, ds, message = fut.result()
-                    except Exception as exc:  # a dead worker, a lost connection
-                        status, ds, message = "failed", None, f"{type(exc).__name__}: {exc}"
-                    record(case, status, ds, message)
-                    bar.update()
+                        for fut in as_completed(list(pending), timeout=POLL_SECONDS):
+                            case = pending.pop(fut)
+                            try:
+                                status, ds, message = fut.result()
+                            except Exception as exc:  # a dead worker, a lost connection
+                                status, ds = "failed", None
+                                message = f"{type(exc).__name__}: {exc}"
+                            record(case, status, ds, message)
+                            bar.update()
+                            workerless_since = None
+                    except (TimeoutError, cf.TimeoutError):
+                        # nothing finished for a while: fine while the cluster has workers
+                        now = time.monotonic()
+                        if has_workers():
+                            workerless_since = None
+                            continue
+                        workerless_since = workerless_since or now
+                        if now - workerless_since < WORKERLESS_SECONDS:
+                            continue
+                        why = (
+                            f"the cluster has had no workers for {WORKERLESS_SECONDS:g} s; "
+                            "rerun the same command when it has some"
+                        )
+                        for case in pending.values():
+                            record(case, "failed", None, why)
+                            bar.update()
+                        pending = {}
             finally:
                 close()
     finally:

@@ -221,12 +221,16 @@ def theory_cmd(size_ratio, params, config) -> None:
         s_exact, d_exact = float(exact.S_inf[0]), float(exact.mixing_layer()[2][0])
         if np.isnan(s_exact):
             click.echo(f"note: no exact steady state ({exact.reason[0]})")
-    except ValueError:  # a static base (shear=mu_i): it keeps the initial state
-        z_y = closure.shear_profile.z_static
-        click.echo(
-            f"note: shear={p.shear} leaves a static base below z_hat = {z_y:.4g} that keeps its "
-            "initial state, so the exact steady values depend on the start: see granmix run"
-        )
+    except ValueError as exc:
+        if closure.shear_profile.has_static_base:  # it keeps the initial state
+            z_y = closure.shear_profile.z_static
+            click.echo(
+                f"note: shear={p.shear} leaves a static base below z_hat = {z_y:.4g} that keeps "
+                "its initial state, so the exact steady values depend on the start: see "
+                "granmix run"
+            )
+        else:  # e.g. Pe beyond what the exact solver can invert (Pe = 1e300)
+            click.echo(f"note: no exact steady state could be computed ({exc})")
         s_exact = d_exact = float("nan")
     rc_note = "eq. (Rc)" if closure.follows_eq_peclet else "Pe(K; R_c) = Pe_c"
     rows = [

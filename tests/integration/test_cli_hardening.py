@@ -334,3 +334,13 @@ def test_a_cluster_without_workers_fails_the_unfinished_cases_after_a_bounded_wa
     messages = {o.case.params.size_ratio: o.message for o in result.outcomes}
     assert messages[1.5] == "computed elsewhere"
     assert "no workers" in messages[2.0] and "no workers" in messages[3.0]
+
+
+def test_theory_at_an_extreme_pe_does_not_blame_a_static_base(capsys):
+    main_exit = pytest.raises(SystemExit)
+    with main_exit as exc:
+        main(["theory", "--param", "A=1e-300"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "static base" not in out
+    assert "S_inf_exact" in out

@@ -5,43 +5,47 @@ The public API, re-exported by name::
     import granmix as gm
     run = gm.simulate(gm.Parameters(size_ratio=2.0), ic="unstable")
     ds = run.to_dataset()          # xarray.Dataset: the run file's contract (gm.write_netcdf)
+
+Names are imported on first use (PEP 562), so ``import granmix`` and ``granmix --help`` do not
+pay for scipy, xarray and numba until a computation needs them.
 """
 
+import importlib
 from typing import TYPE_CHECKING
 
-from . import diagnostics, theory
 from ._version import __version__
-from .closures import (
-    CLOSURE_REGISTRY,
-    Closure,
-    ConstantClosure,
-    Schlick2015,
-    Trewhela2021,
-    make_closure,
-)
-from .diagnostics import (
-    degree_of_mixing,
-    degree_of_segregation,
-    mixing_layer,
-    tau_max_mixing,
-    tau_segregation,
-    variance_budget,
-)
-from .exact.colehopf import cole_hopf_profile, cole_hopf_segregation
-from .exact.steady import ExactSteadyState, exact_steady_state
-from .grid import Grid
-from .initial import INITIAL_CONDITIONS, initial_profile
-from .io.netcdf import open_dataset, run_to_dataset, write_netcdf
-from .model import SegregationModel, required_nz
-from .params import ParameterError, Parameters
-from .runs.batch import simulate_batch, steady_batch
-from .runs.single import Run, SolverError, simulate
-from .solvers import METHODS, Solver, Trajectory, integrate
-from .study.cases import Case, SweepResult, grid_cases, run_sweep
 
-if TYPE_CHECKING:  # imported on first use (see _LAZY); named here for type checkers
+if TYPE_CHECKING:  # the same names, eagerly, for type checkers
+    from . import diagnostics, theory
+    from .closures import (
+        CLOSURE_REGISTRY,
+        Closure,
+        ConstantClosure,
+        Schlick2015,
+        Trewhela2021,
+        make_closure,
+    )
+    from .diagnostics import (
+        degree_of_mixing,
+        degree_of_segregation,
+        mixing_layer,
+        tau_max_mixing,
+        tau_segregation,
+        variance_budget,
+    )
+    from .exact.colehopf import cole_hopf_profile, cole_hopf_segregation
+    from .exact.steady import ExactSteadyState, exact_steady_state
     from .figures.paper import make_figures
     from .figures.run import plot_run
+    from .grid import Grid
+    from .initial import INITIAL_CONDITIONS, initial_profile
+    from .io.netcdf import open_dataset, run_to_dataset, write_netcdf
+    from .model import SegregationModel, required_nz
+    from .params import ParameterError, Parameters
+    from .runs.batch import simulate_batch, steady_batch
+    from .runs.single import Run, SolverError, simulate
+    from .solvers import METHODS, Solver, Trajectory, integrate
+    from .study.cases import Case, SweepResult, grid_cases, run_sweep
 
 __all__ = [
     "__version__",
@@ -90,16 +94,64 @@ __all__ = [
     "write_netcdf",
 ]
 
-_LAZY = {  # names whose modules pull in matplotlib: imported on first use
-    "plot_run": ("granmix.figures.run", "plot_run"),
-    "make_figures": ("granmix.figures.paper", "make_figures"),
+#: public name -> the module (relative to granmix) that defines it
+_HOME = {
+    "diagnostics": ".diagnostics",
+    "theory": ".theory",
+    "__version__": "._version",
+    "CLOSURE_REGISTRY": ".closures",
+    "Closure": ".closures",
+    "ConstantClosure": ".closures",
+    "Schlick2015": ".closures",
+    "Trewhela2021": ".closures",
+    "make_closure": ".closures",
+    "degree_of_mixing": ".diagnostics",
+    "degree_of_segregation": ".diagnostics",
+    "mixing_layer": ".diagnostics",
+    "tau_max_mixing": ".diagnostics",
+    "tau_segregation": ".diagnostics",
+    "variance_budget": ".diagnostics",
+    "cole_hopf_profile": ".exact.colehopf",
+    "cole_hopf_segregation": ".exact.colehopf",
+    "ExactSteadyState": ".exact.steady",
+    "exact_steady_state": ".exact.steady",
+    "make_figures": ".figures.paper",
+    "plot_run": ".figures.run",
+    "Grid": ".grid",
+    "INITIAL_CONDITIONS": ".initial",
+    "initial_profile": ".initial",
+    "open_dataset": ".io.netcdf",
+    "run_to_dataset": ".io.netcdf",
+    "write_netcdf": ".io.netcdf",
+    "SegregationModel": ".model",
+    "required_nz": ".model",
+    "ParameterError": ".params",
+    "Parameters": ".params",
+    "simulate_batch": ".runs.batch",
+    "steady_batch": ".runs.batch",
+    "Run": ".runs.single",
+    "SolverError": ".runs.single",
+    "simulate": ".runs.single",
+    "METHODS": ".solvers",
+    "Solver": ".solvers",
+    "Trajectory": ".solvers",
+    "integrate": ".solvers",
+    "Case": ".study.cases",
+    "SweepResult": ".study.cases",
+    "grid_cases": ".study.cases",
+    "run_sweep": ".study.cases",
 }
 
 
 def __getattr__(name: str) -> object:
-    if name in _LAZY:
-        import importlib
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'granmix' has no attribute {name!r}")
+    module = importlib.import_module(home, __name__)
+    value = module if home == "." + name else getattr(module, name)
+    globals()[name] = value  # later lookups are plain attribute reads
+    return value
 
-        module, attr = _LAZY[name]
-        return getattr(importlib.import_module(module), attr)
-    raise AttributeError(f"module 'granmix' has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -14,17 +14,15 @@ from typing import Any
 import click
 import numpy as np
 
-from . import theory
+# only what ``--help`` needs is imported here (numpy, click and the parameter tables); the
+# physics, scipy, xarray and numba are imported by the commands that use them
 from ._signals import Terminated, handle_sigterm, received
 from ._version import __version__
-from .closures import make_closure
-from .exact.steady import SteadyStates
 from .initial import INITIAL_CONDITIONS
 from .io.config import load_config
-from .io.netcdf import SCALAR_VARIABLES
 from .io.paths import check_output_file, check_output_folder, plot_suffixes
 from .params import FIELD_DOCS, ParameterError, Parameters
-from .solvers import METHODS
+from .solvers.base import METHODS
 
 __all__ = ["main", "cli"]
 
@@ -129,6 +127,7 @@ def run(
     from .io.netcdf import write_netcdf
     from .runs.single import SolverError, simulate
     from .solvers import Solver
+    from .variables import SCALAR_VARIABLES
 
     p, settings = _resolve(config, params, size_ratio)
     gdot = read_table(shear_profile, "shear_profile") if shear_profile else None
@@ -212,6 +211,10 @@ def run(
 )
 def theory_cmd(size_ratio, params, config) -> None:
     """Closed-form predictions for one parameter set (no time stepping)."""
+    from . import theory
+    from .closures import make_closure
+    from .exact.steady import SteadyStates
+
     p, settings = _resolve(config, params, size_ratio)
     closure = make_closure(p, settings.get("shear_profile"))
     pe = closure.Pe

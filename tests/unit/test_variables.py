@@ -166,3 +166,25 @@ def test_imports_point_one_way():
             if _layer(top) > own and (module, top) not in ALLOWED:
                 bad.append(f"{module} -> {top}")
     assert not bad, bad
+
+
+@pytest.mark.parametrize(
+    "statement",
+    ["import granmix", "import granmix.cli", "import granmix; granmix.Parameters()"],
+)
+def test_startup_imports_no_heavy_library(statement):
+    # `import granmix` and `granmix --help` must not pay for scipy, xarray or numba (they took
+    # 1.0-1.2 s when every name was imported eagerly)
+    import subprocess
+    import sys
+
+    code = f"{statement}; import sys; print(sorted(m for m in ('scipy', 'xarray', 'numba', "
+    code += "'matplotlib', 'distributed') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_every_public_name_resolves():
+    for name in granmix.__all__:
+        assert getattr(granmix, name) is not None, name
+    assert set(granmix.__all__) <= set(dir(granmix))

@@ -342,8 +342,11 @@ def reproduce(out, nz, workers, scheduler, no_figures, quiet) -> None:
 )
 @click.option("--workers", type=int, default=None, help="Worker processes (default: all cores).")
 @click.option("--scheduler", default=None, metavar="local|tcp://HOST:PORT", help=_SCHEDULER_HELP)
+@click.option(
+    "--no-figures", is_flag=True, help="Skip sweep.png/.pdf (results against the swept parameters)."
+)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(config, out, workers, scheduler, quiet) -> None:
+def sweep(config, out, workers, scheduler, no_figures, quiet) -> None:
     """A user's sweep: grids over any canonical parameters and starts, resumable."""
     from .study.jobs import load_sweep_config
     from .study.jobs import sweep as run_sweep_job
@@ -351,7 +354,12 @@ def sweep(config, out, workers, scheduler, quiet) -> None:
     load_sweep_config(config)  # validate the whole file before any work
     check_output_folder(out, "the sweep folder")
     job = run_sweep_job(
-        config, out, workers=_positive_workers(workers), scheduler=scheduler, progress=not quiet
+        config,
+        out,
+        workers=_positive_workers(workers),
+        scheduler=scheduler,
+        progress=not quiet,
+        figures=not no_figures,
     )
     _report_job(job, "sweep")
 

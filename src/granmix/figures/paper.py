@@ -23,6 +23,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from granmix import theory  # noqa: E402
 from granmix.diagnostics import power_law_fit  # noqa: E402
+from granmix.figures.files import save_png_pdf  # noqa: E402
 
 __all__ = ["make_figures"]
 
@@ -48,11 +49,7 @@ def _letter(ax: Axes, letter: str) -> None:
 
 def _save(fig: Figure, out: pathlib.Path, name: str) -> list[pathlib.Path]:
     """Write ``name``.png (150 dpi) and ``name``.pdf into ``out`` and close ``fig``."""
-    paths = [out / f"{name}.png", out / f"{name}.pdf"]
-    fig.savefig(paths[0], dpi=150)
-    fig.savefig(paths[1])
-    plt.close(fig)
-    return paths
+    return save_png_pdf(fig, out, name)
 
 
 def _note(ax: Axes, text: str) -> None:

@@ -263,10 +263,13 @@ def sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = True,
+    figures: bool = True,
 ) -> JobResult:
     """A user's sweep from a TOML file (see :func:`granmix.io.config.load_sweep_config`).
 
-    Writes ``sweep.nc`` (a ``case`` dimension) and ``summary.csv``; runs go to ``out/runs/``.
+    Writes ``sweep.nc`` (a ``case`` dimension) and ``summary.csv``, and unless ``figures=False``
+    ``sweep.png``/``.pdf`` (S_inf, delta_m, tau_m against one or two swept parameters,
+    :mod:`granmix.figures.sweep`); runs go to ``out/runs/``.
     """
     start = time.perf_counter()
     out = Path(out)
@@ -275,7 +278,12 @@ def sweep(
     datasets = result.datasets()
     files = []
     if datasets:
-        files.append(write_netcdf(_sweep_dataset(datasets), out / "sweep.nc"))
+        table = _sweep_dataset(datasets)
+        files.append(write_netcdf(table, out / "sweep.nc"))
     _write_csv(out / "summary.csv", _summary_rows(datasets))
     files.append(out / "summary.csv")
+    if figures and datasets:
+        from ..figures.sweep import make_sweep_figures
+
+        files += make_sweep_figures(table, out)
     return JobResult(out, result, files, time.perf_counter() - start)

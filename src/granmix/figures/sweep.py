@@ -1,0 +1,150 @@
+"""Figures of a user's sweep: S_inf, delta_m and tau_m against the swept parameters.
+
+Drawn from a sweep dataset (``sweep.nc``: a ``case`` dimension with the parameters as
+coordinates). The swept parameters are the numeric canonical parameters (and ``nz``) that take
+more than one value; the other coordinates that vary (the start ``ic``, ``method``, a closure or
+pressure name) split the cases into groups, drawn as separate lines (one swept parameter) or
+separate rows of maps (two). With three or more swept parameters no figure is drawn: which two to
+show is the user's choice (:func:`sweep_figure` takes them as ``axes``).
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+from collections.abc import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import xarray as xr  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from ..params import Parameters  # noqa: E402
+from .files import save_png_pdf  # noqa: E402
+
+__all__ = ["METRICS", "swept_parameters", "sweep_figure", "make_sweep_figures"]
+
+#: the results drawn, in panel order: (variable, axis label)
+METRICS = (
+    ("S_inf", r"steady segregation $\mathscr{S}_\infty$"),
+    ("delta_m", r"mixing layer $\hat\delta_m = \delta_m/h$"),
+    ("tau_m_hat", r"time to max. mixing $\hat\tau_m$ [h/f_sl]"),
+)
+_NUMERIC = tuple(
+    name for name in Parameters.field_names() if isinstance(getattr(Parameters(), name), float)
+) + ("nz",)
+
+
+def swept_parameters(ds: xr.Dataset) -> tuple[list[str], list[str]]:
+    """(numeric parameters that vary, other coordinates that vary) over the sweep's cases."""
+    numeric: list[str] = []
+    groups: list[str] = []
+    for name, coord in ds.coords.items():
+        if name in ("case", "z_hat") or coord.dims != ("case",):
+            continue
+        if np.unique(coord.values).size < 2:
+            continue
+        (numeric if name in _NUMERIC else groups).append(str(name))
+    return numeric, groups
+
+
+def _group_labels(ds: xr.Dataset, groups: Sequence[str]) -> np.ndarray:
+    if not groups:
+        return np.full(ds.sizes["case"], "")
+    cols = [ds[g].values.astype(str) for g in groups]
+    return np.array(
+        [
+            ", ".join(f"{g}={v}" for g, v in zip(groups, row, strict=True))
+            for row in zip(*cols, strict=True)
+        ]
+    )
+
+
+def _log_scale(values: np.ndarray) -> bool:
+    v = values[np.isfinite(values)]
+    return bool(v.size and v.min() > 0 and v.max() / v.min() >= 10)
+
+
+def sweep_figure(ds: xr.Dataset, axes: Sequence[str] | None = None) -> Figure | None:
+    """The figure of a sweep over one or two parameters (``axes``; default: the swept ones).
+
+    Returns ``None`` when the sweep varies no numeric parameter, or more than two and ``axes``
+    does not choose.
+    """
+    numeric, groups = swept_parameters(ds)
+    axes = list(axes) if axes is not None else numeric
+    if not 1 <= len(axes) <= 2:
+        return None
+    # parameters swept but not drawn on an axis split the cases too
+    groups = groups + [n for n in numeric if n not in axes]
+    labels = _group_labels(ds, groups)
+    kinds = list(dict.fromkeys(labels))
+    if len(axes) == 1:
+        return _lines(ds, axes[0], labels, kinds)
+    return _maps(ds, axes[0], axes[1], labels, kinds)
+
+
+def _lines(ds: xr.Dataset, x_name: str, labels: np.ndarray, kinds: list[str]) -> Figure:
+    fig, panels = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 3.6), squeeze=False)
+    x_all = ds[x_name].values.astype(float)
+    for ax, (var, label) in zip(panels[0], METRICS, strict=True):
+        for kind in kinds:
+            pick = labels == kind
+            order = np.argsort(x_all[pick])
+            x, y = x_all[pick][order], ds[var].values[pick][order]
+            ax.plot(x, y, "o-", ms=3.5, lw=1.2, label=kind or None)
+        if _log_scale(x_all):
+            ax.set_xscale("log")
+        if var == "tau_m_hat" and _log_scale(ds[var].values):
+            ax.set_yscale("log")
+        ax.set_xlabel(x_name)
+        ax.set_ylabel(label)
+    if any(kinds):
+        panels[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _maps(ds: xr.Dataset, x_name: str, y_name: str, labels: np.ndarray, kinds: list[str]) -> Figure:
+    rows = len(kinds)
+    fig, panels = plt.subplots(
+        rows, len(METRICS), figsize=(4.4 * len(METRICS), 3.4 * rows), squeeze=False
+    )
+    x_all, y_all = ds[x_name].values.astype(float), ds[y_name].values.astype(float)
+    for r, kind in enumerate(kinds):
+        pick = labels == kind
+        xs, ys = np.unique(x_all[pick]), np.unique(y_all[pick])
+        for c, (var, label) in enumerate(METRICS):
+            ax = panels[r][c]
+            values = ds[var].values[pick]
+            grid = np.full((ys.size, xs.size), np.nan)
+            ix = np.searchsorted(xs, x_all[pick])
+            iy = np.searchsorted(ys, y_all[pick])
+            grid[iy, ix] = values
+            if np.isfinite(grid).all() and xs.size > 1 and ys.size > 1:
+                mesh = ax.pcolormesh(xs, ys, grid, shading="nearest")
+            else:  # not a full product of the two axes: the cases as dots
+                mesh = ax.scatter(x_all[pick], y_all[pick], c=values, s=30)
+            fig.colorbar(mesh, ax=ax, label=label)
+            if _log_scale(x_all):
+                ax.set_xscale("log")
+            if _log_scale(y_all):
+                ax.set_yscale("log")
+            ax.set_xlabel(x_name)
+            ax.set_ylabel(y_name)
+            if kind:
+                ax.set_title(kind, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def make_sweep_figures(ds: xr.Dataset, out_dir: str | os.PathLike) -> list[pathlib.Path]:
+    """Write ``sweep.png`` and ``sweep.pdf`` into ``out_dir``; none when :func:`sweep_figure`
+    has nothing to draw (no swept numeric parameter, or more than two)."""
+    fig = sweep_figure(ds)
+    if fig is None:
+        return []
+    return save_png_pdf(fig, pathlib.Path(out_dir), "sweep")

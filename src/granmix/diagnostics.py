@@ -398,3 +398,25 @@ def power_law_fit(
         return None
     a, b = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
     return float(a), float(b), n
+
+
+#: A run that stops as steady with S this far from the exact steady S_inf, having covered less
+#: than half the way to it from S(0), has not reached it (:func:`stalled`).
+STEADY_S_TOL = 1e-2
+
+
+def stalled(s_start: ArrayLike, s_end: ArrayLike, s_exact: ArrayLike) -> NDArray[np.bool_]:
+    """Whether a run that passed the steady-state rate test has in fact not moved.
+
+    The rate test compares the largest rate with the reference transport time; where the shear
+    nearly vanishes (a narrow band under the top wall: e^-45 of its mean at mid-layer for a band
+    of h/90) the interface evolves far more slowly, and after one step nothing seems to move. A
+    stop is stalled when S is more than ``STEADY_S_TOL`` from the exact steady S_inf and has
+    covered less than half the way to it from S(0): a grid too coarse for the layer leaves S off
+    by its discretisation error (1e-2 under a lithostatic top at high Pe) but has covered the way.
+    False where there is no exact steady state (NaN).
+    """
+    s0, s1, ex = (np.asarray(x, dtype=float) for x in (s_start, s_end, s_exact))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        covered = np.abs(s0 - s1) / np.maximum(np.abs(s0 - ex), 1e-300)
+        return np.isfinite(ex) & (np.abs(s1 - ex) > STEADY_S_TOL) & (covered < 0.5)

@@ -103,3 +103,29 @@ def test_a_run_started_at_its_exact_steady_state_is_steady():
     start = simulate(p, nz=250).exact.cell_averages(250)
     run = simulate(p, ic=start)
     assert run.status == "steady"
+
+
+def test_batch_marks_a_state_that_has_not_moved_and_gives_tau_m_in_seconds():
+    from granmix import simulate_batch
+
+    cases = [Parameters(), Parameters(shear="band", shear_band_width=0.001)]
+    ds = simulate_batch(cases, ic="unstable")
+    assert list(ds["status"].values) == ["steady", "stalled"]
+    assert np.isnan(float(ds["S_inf"][1]))
+    one = simulate(Parameters(), ic="unstable")
+    assert float(ds["tau_m"][0]) == pytest.approx(one.tau_m, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "s0, s1, exact, expect",
+    [
+        (1.0, 1.0, 0.72, True),  # nothing moved
+        (1.0, 0.963, 0.9765, False),  # a coarse grid's error, but the way was covered
+        (1.0, 0.7245, 0.7245, False),  # steady
+        (1.0, 1.0, float("nan"), False),  # no exact state to compare with
+    ],
+)
+def test_stalled_criterion(s0, s1, exact, expect):
+    from granmix.diagnostics import stalled
+
+    assert bool(stalled(s0, s1, exact)) is expect

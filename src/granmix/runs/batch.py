@@ -18,7 +18,14 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from .._version import __version__
-from ..diagnostics import hermite_eval, mixing_layer_above, tau_max_mixing, tau_segregation
+from ..diagnostics import (
+    hermite_eval,
+    mixing_layer_above,
+    stalled,
+    tau_max_mixing,
+    tau_segregation,
+)
+from ..exact.steady import SteadyStates
 from ..grid import Grid
 from ..initial import initial_profile
 from ..model import FastForm, SegregationModel, static_cells
@@ -37,6 +44,7 @@ _BATCH_SCALARS = (
     "Pe",
     "S_inf",
     "delta_m",
+    "tau_m",
     "tau_m_hat",
     "tau_m_diff",
     "tau_seg",
@@ -121,10 +129,14 @@ def simulate_batch(
             rate,
             max_steps,
         )
+        exact = SteadyStates([m.closure for m in models], list(phi0)).S_inf
         for j, i in enumerate(idx):
             m, st = models[j], res["status"][j]
             status[i], n_steps[i] = st, res["n_steps"][j]
             out["Pe"][i] = m.closure.Pe
+            s_start, s_end = res["S"][j, 0], res["S"][j, res["n_steps"][j]]
+            if st == "steady" and stalled(s_start, s_end, exact[j]):
+                st = status[i] = "stalled"  # the rate test passed, but nothing moved
             if st != "steady":
                 continue
             k = res["n_steps"][j] + 1
@@ -137,6 +149,7 @@ def simulate_batch(
             out["delta_m"][i] = mixing_layer_above(final[i], static_cells(m))[2]
             tau = tau_max_mixing(t_rec, s_rec, ds_rec, ics[i], s_rec[-1], d2S_dt2=dds_rec)
             out["tau_m_diff"][i], out["tau_m_hat"][i] = tau, tau * per[j]
+            out["tau_m"][i] = tau * m.seconds_per_t_diff
             seg = tau_segregation(t_rec, s_rec, ds_rec, ics[i], s_rec[-1], d2S_dt2=dds_rec)
             out["tau_seg_diff"][i], out["tau_seg_hat"][i] = seg, seg * per[j]
             out["tau_seg"][i] = seg * m.seconds_per_t_diff
@@ -176,7 +189,6 @@ def steady_batch(params: Sequence[Parameters], nz: int = 250) -> xr.Dataset:
     state (use :func:`simulate_batch`).
     """
     from ..closures import make_closure
-    from ..exact.steady import SteadyStates
 
     params = list(params)
     closures = [make_closure(p) for p in params]

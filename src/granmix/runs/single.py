@@ -23,6 +23,7 @@ from .. import theory
 from ..diagnostics import (
     degree_of_segregation,
     mixing_layer_above,
+    stalled,
     tau_max_mixing,
     tau_segregation,
     variance_budget,
@@ -249,29 +250,15 @@ class Run:
         return run_to_dataset(self)
 
 
-#: A run that stops as steady with S this far from the exact steady S_inf, having covered less
-#: than half the way to it from S(0), has not reached it.
-STEADY_S_TOL = 1e-2
-
-
 def _check_steady(traj: Trajectory, states: SteadyStates, model: SegregationModel) -> Trajectory:
-    """Refuse a "steady" stop far from the exact steady state (a state that has not moved).
-
-    The steady test compares the largest rate with the reference transport time. Where the shear
-    nearly vanishes (a narrow band under the top wall: e^-45 of its mean at mid-layer for a band
-    of h/90) the interface evolves far more slowly than that time, and after one step nothing
-    seems to move; such a stop is reported as a failure, with the distance to the exact state.
-    """
+    """Report a "steady" stop of a state that has not moved (:func:`~granmix.diagnostics.stalled`)
+    as a failure, with the distance to the exact steady state."""
     exact = float(states.S_inf[0])  # NaN where no exact steady state exists
-    if traj.status != "steady" or not np.isfinite(exact):
+    if traj.status != "steady":
         return traj
     s_end = float(degree_of_segregation(traj.phi[-1], model.params.small_fraction))
     s_start = float(degree_of_segregation(traj.phi[0], model.params.small_fraction))
-    # a grid too coarse for the layer leaves S off by its discretisation error (1e-2 under a
-    # lithostatic top at high Pe), but the run has covered the way from S(0) to S_inf; a state
-    # that has not moved has covered none of it
-    covered = abs(s_start - s_end) / max(abs(s_start - exact), 1e-300)
-    if abs(s_end - exact) <= STEADY_S_TOL or covered >= 0.5:
+    if not stalled(s_start, s_end, exact):
         return traj
     t_hat = float(traj.t[-1]) * model.t_hat_per_t_diff
     message = (

@@ -345,13 +345,19 @@ def reproduce(out, nz, workers, scheduler, no_figures, quiet) -> None:
 @click.option(
     "--no-figures", is_flag=True, help="Skip sweep.png/.pdf (results against the swept parameters)."
 )
+@click.option(
+    "--steady-only",
+    is_flag=True,
+    help="No time stepping: the exact steady states of every case (S_inf_exact, delta_m_exact, "
+    "phi_s_exact), vectorised; no runs/ files.",
+)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(config, out, workers, scheduler, no_figures, quiet) -> None:
+def sweep(config, out, workers, scheduler, no_figures, steady_only, quiet) -> None:
     """A user's sweep: grids over any canonical parameters and starts, resumable."""
     from .study.jobs import load_sweep_config
     from .study.jobs import sweep as run_sweep_job
 
-    load_sweep_config(config)  # validate the whole file before any work
+    cases = load_sweep_config(config)  # validate the whole file before any work
     check_output_folder(out, "the sweep folder")
     job = run_sweep_job(
         config,
@@ -360,6 +366,8 @@ def sweep(config, out, workers, scheduler, no_figures, quiet) -> None:
         scheduler=scheduler,
         progress=not quiet,
         figures=not no_figures,
+        steady_only=steady_only,
+        cases=cases,
     )
     _report_job(job, "sweep")
 

@@ -318,7 +318,8 @@ class Parameters:
 
     def to_dict(self) -> dict[str, Any]:
         """Canonical name -> value, for file attributes and stable case ids."""
-        return dataclasses.asdict(self)
+        # the fields are plain floats and strings: no deep copy (dataclasses.asdict) needed
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
     # ----------------------------------------------------------------- derived quantities
     @property

@@ -435,3 +435,37 @@ def test_a_run_file_from_an_older_contract_is_computed_again(tmp_path):
     assert "tau_seg" in gm.open_dataset(path)
     third = run_sweep([BASE], tmp_path, workers=1, progress=False)
     assert [o.status for o in third.outcomes] == ["cached"]
+
+
+def test_steady_only_sweep_gives_the_exact_steady_states_without_time_stepping(tmp_path):
+    import xarray as xr
+
+    from granmix import Parameters, exact_steady_state, make_closure
+    from granmix.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(
+        "[sweep]\nic = ['stable', 'unstable']\n[sweep.grid]\nsize_ratio = [1.5, 3.0]\n"
+        "p0 = [500.0, 1000.0]\n"
+    )
+    out = tmp_path / "res"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--config", str(cfg), "--out", str(out), "--steady-only", "--quiet"])
+    assert exc.value.code == 0
+    assert not (out / "runs").exists()  # nothing was time-stepped
+    ds = xr.open_dataset(out / "sweep.nc")
+    assert ds.sizes["case"] == 8 and "phi_s_exact" in ds
+    for i in range(8):
+        p = Parameters(size_ratio=float(ds["size_ratio"][i]), p0=float(ds["p0"][i]))
+        exact = exact_steady_state(make_closure(p))
+        assert float(ds["S_inf_exact"][i]) == pytest.approx(exact.S_inf, rel=1e-10)
+        assert float(ds["delta_m_exact"][i]) == pytest.approx(exact.mixing_layer()[2], rel=1e-8)
+    assert (out / "summary.csv").read_text().count("\n") == 9
+    assert (out / "sweep.png").exists()
+
+
+def test_steady_batch_without_profiles():
+    from granmix import Parameters, steady_batch
+
+    ds = steady_batch([Parameters(), Parameters(size_ratio=3.0)], profiles=False)
+    assert "phi_s" not in ds and ds["S_inf"].shape == (2,)

@@ -76,6 +76,8 @@ def sweep_figure(ds: xr.Dataset, axes: Sequence[str] | None = None) -> Figure | 
     """
     numeric, groups = swept_parameters(ds)
     axes = list(axes) if axes is not None else numeric
+    if not _metrics(ds):
+        return None
     if not 1 <= len(axes) <= 2:
         return None
     # parameters swept but not drawn on an axis split the cases too
@@ -87,10 +89,23 @@ def sweep_figure(ds: xr.Dataset, axes: Sequence[str] | None = None) -> Figure | 
     return _maps(ds, axes[0], axes[1], labels, kinds)
 
 
+def _metrics(ds: xr.Dataset) -> list[tuple[str, str]]:
+    """The METRICS the dataset holds: each result, or its exact steady counterpart
+    (``S_inf_exact`` in a steady-only sweep); tau_m only where runs were time-stepped."""
+    out = []
+    for var, label in METRICS:
+        for name in (var, f"{var}_exact"):
+            if name in ds:
+                out.append((name, label + (" (exact)" if name != var else "")))
+                break
+    return out
+
+
 def _lines(ds: xr.Dataset, x_name: str, labels: np.ndarray, kinds: list[str]) -> Figure:
-    fig, panels = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 3.6), squeeze=False)
+    metrics = _metrics(ds)
+    fig, panels = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.6), squeeze=False)
     x_all = ds[x_name].values.astype(float)
-    for ax, (var, label) in zip(panels[0], METRICS, strict=True):
+    for ax, (var, label) in zip(panels[0], metrics, strict=True):
         for kind in kinds:
             pick = labels == kind
             order = np.argsort(x_all[pick])
@@ -110,14 +125,15 @@ def _lines(ds: xr.Dataset, x_name: str, labels: np.ndarray, kinds: list[str]) ->
 
 def _maps(ds: xr.Dataset, x_name: str, y_name: str, labels: np.ndarray, kinds: list[str]) -> Figure:
     rows = len(kinds)
+    metrics = _metrics(ds)
     fig, panels = plt.subplots(
-        rows, len(METRICS), figsize=(4.4 * len(METRICS), 3.4 * rows), squeeze=False
+        rows, len(metrics), figsize=(4.4 * len(metrics), 3.4 * rows), squeeze=False
     )
     x_all, y_all = ds[x_name].values.astype(float), ds[y_name].values.astype(float)
     for r, kind in enumerate(kinds):
         pick = labels == kind
         xs, ys = np.unique(x_all[pick]), np.unique(y_all[pick])
-        for c, (var, label) in enumerate(METRICS):
+        for c, (var, label) in enumerate(metrics):
             ax = panels[r][c]
             values = ds[var].values[pick]
             grid = np.full((ys.size, xs.size), np.nan)
@@ -125,9 +141,9 @@ def _maps(ds: xr.Dataset, x_name: str, y_name: str, labels: np.ndarray, kinds: l
             iy = np.searchsorted(ys, y_all[pick])
             grid[iy, ix] = values
             if np.isfinite(grid).all() and xs.size > 1 and ys.size > 1:
-                mesh = ax.pcolormesh(xs, ys, grid, shading="nearest")
+                mesh = ax.pcolormesh(xs, ys, grid, shading="nearest", rasterized=True)
             else:  # not a full product of the two axes: the cases as dots
-                mesh = ax.scatter(x_all[pick], y_all[pick], c=values, s=30)
+                mesh = ax.scatter(x_all[pick], y_all[pick], c=values, s=30, rasterized=True)
             fig.colorbar(mesh, ax=ax, label=label)
             if _log_scale(x_all):
                 ax.set_xscale("log")

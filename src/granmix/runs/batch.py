@@ -177,7 +177,9 @@ def simulate_batch(
 
 
 # ---------------------------------------------------------------------- exact steady states
-def steady_batch(params: Sequence[Parameters], nz: int = 250) -> xr.Dataset:
+def steady_batch(
+    params: Sequence[Parameters], nz: int = 250, profiles: bool = True
+) -> xr.Dataset:
     """Exact steady states of many parameter sets, without time stepping.
 
     Returns ``Pe``, ``S_inf`` (exact), ``delta_m`` (exact curvature edges, wall rule) and the
@@ -186,7 +188,8 @@ def steady_batch(params: Sequence[Parameters], nz: int = 250) -> xr.Dataset:
     :class:`~granmix.exact.steady.SteadyStates`: the a + b (1 - phi) closures at uniform pressure
     in closed form, the others (depth-dependent pressure, ``schlick2015``) by quadrature, in
     groups. A static base (``shear=mu_i``) is refused: its steady state depends on the initial
-    state (use :func:`simulate_batch`).
+    state (use :func:`simulate_batch`). ``profiles=False`` leaves out ``phi_s`` (the profiles of
+    10^5 cases are 200 MB at nz = 250 and most of the cost).
     """
     from ..closures import make_closure
 
@@ -201,23 +204,29 @@ def steady_batch(params: Sequence[Parameters], nz: int = 250) -> xr.Dataset:
     states = SteadyStates(closures)
     zc = Grid(nz).centres
     pe = np.array([c.Pe for c in closures])
-    return _steady_dataset(
-        params, pe, states.S_inf, states.mixing_layer()[2], states.profile(zc), zc
-    )
+    profile = states.profile(zc) if profiles else None
+    return _steady_dataset(params, pe, states.S_inf, states.mixing_layer()[2], profile, zc)
 
 
 def _steady_dataset(
-    params: list[Parameters], pe: Array, s_inf: Array, delta: Array, profile: Array, zc: Array
+    params: list[Parameters],
+    pe: Array,
+    s_inf: Array,
+    delta: Array,
+    profile: Array | None,
+    zc: Array,
 ) -> xr.Dataset:
     # the steady states are exact: described by the table's *_exact entries
     over: Dims = {"over": ("case",), "height": "z_hat"}
+    data = {
+        "Pe": variable("Pe", pe, **over),
+        "S_inf": variable("S_inf", s_inf, spec="S_inf_exact", **over),
+        "delta_m": variable("delta_m", delta, spec="delta_m_exact", **over),
+    }
+    if profile is not None:
+        data["phi_s"] = variable("phi_s", profile, spec="phi_s_exact", **over)
     return xr.Dataset(
-        {
-            "Pe": variable("Pe", pe, **over),
-            "S_inf": variable("S_inf", s_inf, spec="S_inf_exact", **over),
-            "delta_m": variable("delta_m", delta, spec="delta_m_exact", **over),
-            "phi_s": variable("phi_s", profile, spec="phi_s_exact", **over),
-        },
+        data,
         coords={
             "z_hat": variable("z_hat", zc, height="z_hat"),
             **{

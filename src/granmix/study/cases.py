@@ -26,6 +26,7 @@ import os
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -113,9 +114,9 @@ class Case:
             },
         }
 
-    @property
+    @cached_property
     def id(self) -> str:
-        """First 16 hex digits of the SHA-256 of the canonical JSON."""
+        """First 16 hex digits of the SHA-256 of the canonical JSON (computed once per case)."""
         text = json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 

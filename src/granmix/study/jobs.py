@@ -27,7 +27,14 @@ from ..io.netcdf import write_netcdf
 from ..params import ParameterError, Parameters
 from ..report import render_report
 from ..solvers import Solver
-from ..study.cases import Case, SweepResult, check_scheduler, grid_cases, run_sweep
+from ..study.cases import (
+    Case,
+    CaseOutcome,
+    SweepResult,
+    check_scheduler,
+    grid_cases,
+    run_sweep,
+)
 from ..study.paper import (
     assemble_study,
     convergence_cases,
@@ -174,6 +181,71 @@ def _sweep_dataset(datasets: list[xr.Dataset]) -> xr.Dataset:
     )
 
 
+#: a steady-only sweep stores the exact profiles up to this many cases (2 kB each at nz = 250);
+#: beyond, the scalars only (``steady_batch`` gives any case's profile)
+STEADY_PROFILES_MAX = 10_000
+
+
+def _steady_sweep(cases: list[Case], out: Path, figures: bool, start: float) -> JobResult:
+    """The steady-only sweep: exact steady states of every case, one ``steady_batch`` per nz."""
+    from ..runs.batch import steady_batch
+
+    unique = list({c.id: c for c in cases}.values())
+    by_nz: dict[int, list[int]] = {}
+    for i, c in enumerate(unique):
+        by_nz.setdefault(c.nz, []).append(i)
+    n = len(unique)
+    pe, s_inf, delta = (np.full(n, np.nan) for _ in range(3))
+    profile = None
+    for nz, idx in by_nz.items():
+        keep = len(by_nz) == 1 and n <= STEADY_PROFILES_MAX
+        part = steady_batch([unique[i].params for i in idx], nz=nz, profiles=keep)
+        pe[idx], s_inf[idx] = part["Pe"].values, part["S_inf"].values
+        delta[idx] = part["delta_m"].values
+        if keep:  # one grid: the profiles share a z_hat axis
+            profile, z_hat = part["phi_s"].values, part["z_hat"].values
+    over: Dims = {"over": ("case",), "height": "z_hat"}
+    coords: dict[str, Any] = {
+        "case": variable("case", [c.id for c in unique], dtype=None, **over),
+        "ic": variable("ic", [c.ic for c in unique], dtype=None, **over),
+        "nz": ("case", [c.nz for c in unique]),
+    }
+    for name in Parameters.field_names():
+        coords[name] = ("case", [getattr(c.params, name) for c in unique])
+    data = {
+        "Pe": variable("Pe", pe, **over),
+        "S_inf_exact": variable("S_inf_exact", s_inf, **over),
+        "delta_m_exact": variable("delta_m_exact", delta, **over),
+    }
+    if profile is not None:
+        data["phi_s_exact"] = variable("phi_s_exact", profile, **over)
+        coords["z_hat"] = variable("z_hat", z_hat, height="z_hat")
+    table = xr.Dataset(
+        data,
+        coords=coords,
+        attrs={
+            "title": "granmix sweep (steady states only)",
+            "granmix_version": __version__,
+            "steady_only": 1,
+        },
+    )
+    files = [write_netcdf(table, out / "sweep.nc")]
+    rows = []
+    for i, c in enumerate(unique):
+        row: dict[str, Any] = {"case_id": c.id, "ic": c.ic, "nz": c.nz}
+        row.update(c.params.to_dict())
+        row.update({"Pe": pe[i], "S_inf_exact": s_inf[i], "delta_m_exact": delta[i]})
+        rows.append(row)
+    _write_csv(out / "summary.csv", rows)
+    files.append(out / "summary.csv")
+    if figures:
+        from ..figures.sweep import make_sweep_figures
+
+        files += make_sweep_figures(table, out)
+    outcomes = [CaseOutcome(c, "done", None) for c in unique]
+    return JobResult(out, SweepResult(outcomes), files, time.perf_counter() - start)
+
+
 def load_sweep_config(path: str | os.PathLike) -> list[Case]:
     """Cases of a sweep file: a grid, an explicit list, or both.
 
@@ -264,16 +336,25 @@ def sweep(
     scheduler: str | None = None,
     progress: bool = True,
     figures: bool = True,
+    steady_only: bool = False,
+    cases: list[Case] | None = None,
 ) -> JobResult:
     """A user's sweep from a TOML file (see :func:`granmix.io.config.load_sweep_config`).
 
     Writes ``sweep.nc`` (a ``case`` dimension) and ``summary.csv``, and unless ``figures=False``
     ``sweep.png``/``.pdf`` (S_inf, delta_m, tau_m against one or two swept parameters,
-    :mod:`granmix.figures.sweep`); runs go to ``out/runs/``.
+    :mod:`granmix.figures.sweep`); runs go to ``out/runs/``. With ``steady_only`` the cases are
+    not time-stepped: their exact steady states (:func:`~granmix.runs.batch.steady_batch`, one
+    vectorised call per grid size) give ``S_inf_exact``, ``delta_m_exact`` and ``phi_s_exact``,
+    with no per-case files (recomputing is faster than reading them back); the profiles are
+    kept up to ``STEADY_PROFILES_MAX`` cases on one grid. ``cases`` (already loaded from
+    ``config``) saves reading the file twice.
     """
     start = time.perf_counter()
     out = Path(out)
-    cases = load_sweep_config(config)
+    cases = load_sweep_config(config) if cases is None else cases
+    if steady_only:
+        return _steady_sweep(cases, out, figures, start)
     result = run_sweep(cases, out, workers=workers, scheduler=scheduler, progress=progress)
     datasets = result.datasets()
     files = []

@@ -156,6 +156,71 @@ def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path):
     assert not any(_alive(int(c)) for c in children)
 
 
+def _figure_phase(tmp_path):
+    """Start ``granmix reproduce`` with figures and return (process, out) once its figures are
+    being drawn (study.nc is written after the figures were handed to the forked child)."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "res"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "granmix.cli", "reproduce", "--out", str(out), "--quiet"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (out / "study.nc").exists():
+        time.sleep(0.02)
+    assert (out / "study.nc").exists(), "reproduce did not reach its figures"
+    return proc, out
+
+
+def _figure_children(pid: int) -> list[int]:
+    """The child processes of ``pid``: the figures' child where the split is possible."""
+    import subprocess
+
+    from granmix.figures.split import split_processes
+
+    children = [int(c) for c in subprocess.run(
+        ["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True
+    ).stdout.split()]  # fmt: skip
+    assert len(children) == split_processes(), children
+    return children
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_sigterm_while_the_figures_are_drawn_stops_both_processes_cleanly(tmp_path):
+    import time
+
+    proc, out = _figure_phase(tmp_path)
+    children = _figure_children(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143
+    assert err.strip().splitlines()[-1] == "granmix: terminated"
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(c) for c in children):
+        time.sleep(0.05)
+    assert not any(_alive(c) for c in children)
+    assert not list(out.rglob(".*.tmp"))
+    assert not (out / "report.md").exists()  # the job did not finish
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_the_figure_child_exits_when_the_main_process_is_killed(tmp_path):
+    import time
+
+    proc, _ = _figure_phase(tmp_path)
+    children = _figure_children(proc.pid)
+    proc.kill()
+    proc.communicate()
+    deadline = time.monotonic() + 30  # it may finish its figures first (about 3 s)
+    while time.monotonic() < deadline and any(_alive(c) for c in children):
+        time.sleep(0.1)
+    assert not any(_alive(c) for c in children)
+
+
 @pytest.mark.parametrize(
     "scheduler, message",
     [

@@ -292,3 +292,21 @@ def test_fig5_has_the_tau_seg_panel(study):
     np.testing.assert_array_equal(hat.get_ydata(), x["tau_seg_hat"].values)
     assert any("Pe^{-1}" in k for k in plotted)  # Section 5's slope
     plt.close(fig)
+
+
+def test_figures_drawn_in_two_processes_equal_those_drawn_in_one(job, study, tmp_path):
+    """The job (workers=2) drew its figures in this process and a forked child
+    (figures/split.py, where fork and two CPUs exist); drawn here alone, pixel for pixel the
+    same."""
+    import matplotlib.image as mpimg
+
+    from granmix.figures.paper import FIGURES, make_figures
+
+    paths = make_figures(study, tmp_path, processes=1)
+    assert [p.name for p in paths] == [f"{n}.{e}" for n in FIGURES for e in ("png", "pdf")]
+    assert [p.name for p in job.files if p.parent == job.out and p.suffix in (".png", ".pdf")] \
+        == [p.name for p in paths]  # fmt: skip
+    for name in FIGURES:
+        split_png = mpimg.imread(job.out / f"{name}.png")
+        alone_png = mpimg.imread(tmp_path / f"{name}.png")
+        assert split_png.shape == alone_png.shape and np.array_equal(split_png, alone_png), name

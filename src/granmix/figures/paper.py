@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import os
 import pathlib
+from collections.abc import Callable, Sequence
+from functools import partial
 from typing import Any
 
 import matplotlib
@@ -23,9 +25,10 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from granmix import theory  # noqa: E402
 from granmix.diagnostics import power_law_fit  # noqa: E402
-from granmix.figures.files import save_png_pdf  # noqa: E402
+from granmix.figures.files import FigureTask  # noqa: E402
+from granmix.figures.split import ForkedDrawers  # noqa: E402
 
-__all__ = ["make_figures"]
+__all__ = ["make_figures", "draw_figures", "start_figures"]
 
 T_LABEL = r"$\hat t = t\,f_{sl}/h$ (nondimensional)"
 Z_LABEL = r"$\hat z = z/h$ (nondimensional)"
@@ -45,11 +48,6 @@ def _letter(ax: Axes, letter: str) -> None:
     """Bold panel letter just outside the top-left corner of ``ax``."""
     ax.text(-0.02, 1.02, letter, transform=ax.transAxes, fontsize=15, fontweight="bold",
             ha="right", va="bottom")  # fmt: skip
-
-
-def _save(fig: Figure, out: pathlib.Path, name: str) -> list[pathlib.Path]:
-    """Write ``name``.png (150 dpi) and ``name``.pdf into ``out`` and close ``fig``."""
-    return save_png_pdf(fig, out, name)
 
 
 def _note(ax: Axes, text: str) -> None:
@@ -378,7 +376,48 @@ def _fig5(study: xr.Dataset) -> Figure:
     return fig
 
 
-def make_figures(study: xr.Dataset, out_dir: str | os.PathLike) -> list[pathlib.Path]:
+#: the paper's figures, in the order of :func:`make_figures`' paths
+FIGURES = ("fig2", "fig3", "fig4", "fig5")
+
+#: the two processes' shares (:class:`~granmix.figures.split.ForkedDrawers`): this process
+#: draws Figs 2 and 3 (about 2.4 s of one core, ``benchmarks/profile_figures.py``) after its
+#: other work (in ``granmix reproduce``, writing study.nc and importing matplotlib: about
+#: 0.7 s), the child Figs 4 and 5 (about 2.9 s)
+SHARES = (("fig2", "fig3"), ("fig4", "fig5"))
+
+_MAKERS = {"fig2": _fig2, "fig3": _fig3, "fig4": _fig4, "fig5": _fig5}
+
+
+def draw_figures(
+    study: xr.Dataset, out_dir: str | os.PathLike, names: Sequence[str] = FIGURES
+) -> list[pathlib.Path]:
+    """Write the named figures of the paper (PNG at 150 dpi and PDF), here, one after another.
+
+    Parameters
+    ----------
+    study : xr.Dataset
+        As for :func:`make_figures`.
+    out_dir : str or os.PathLike
+        Folder to write into (it must exist).
+    names : sequence of str
+        Some of :data:`FIGURES`.
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``name.png, name.pdf`` for each name, in the order of ``names``.
+    """
+    out = pathlib.Path(out_dir)
+    paths: list[pathlib.Path] = []
+    with plt.rc_context({"font.size": 10, "axes.labelsize": 10, "mathtext.fontset": "dejavusans"}):
+        for name in names:
+            paths += FigureTask(partial(_MAKERS[name], study), out, name).run()
+    return paths
+
+
+def make_figures(
+    study: xr.Dataset, out_dir: str | os.PathLike, processes: int | None = None
+) -> list[pathlib.Path]:
     """Write the paper's Figures 2-5 (PNG at 150 dpi and PDF) from a study dataset.
 
     Parameters
@@ -389,16 +428,56 @@ def make_figures(study: xr.Dataset, out_dir: str | os.PathLike) -> list[pathlib.
         ``phi_s_rd2``, Fig. 2 holds a note instead of its panels.
     out_dir : str or os.PathLike
         Folder to write into (created if needed).
+    processes : int or None
+        With None (the default) or 2 or more, the figures are drawn in two processes, this
+        one and a forked child, :data:`SHARES` each, where that is possible (Linux, two CPUs:
+        :func:`granmix.figures.split.split_processes`); with 1, all four here. The figures
+        are the same either way.
 
     Returns
     -------
     list of pathlib.Path
         ``fig2.png, fig2.pdf, ..., fig5.png, fig5.pdf`` in that order.
     """
+    with ForkedDrawers((), processes) as drawers:
+        return start_figures(study, out_dir, drawers)()
+
+
+def start_figures(
+    study: xr.Dataset, out_dir: str | os.PathLike, drawers: ForkedDrawers
+) -> Callable[[], list[pathlib.Path]]:
+    """Start :func:`make_figures` in children forked earlier; returns the function that waits.
+
+    A job forks the children before its data is ready, so that their imports overlap its
+    work, sends them the figures here, writes its other files meanwhile, then calls the
+    returned function. The caller closes ``drawers``.
+
+    Parameters
+    ----------
+    study : xr.Dataset
+        As for :func:`make_figures`.
+    out_dir : str or os.PathLike
+        Folder to write into (created if needed).
+    drawers : ForkedDrawers
+        The child (:data:`SHARES`: the first here, the second there); with none (``size`` 0)
+        the returned function draws every figure here.
+
+    Returns
+    -------
+    callable
+        Waits for the figures and returns the paths of :func:`make_figures`, in its order.
+    """
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths: list[pathlib.Path] = []
-    with plt.rc_context({"font.size": 10, "axes.labelsize": 10, "mathtext.fontset": "dejavusans"}):
-        for name, maker in [("fig2", _fig2), ("fig3", _fig3), ("fig4", _fig4), ("fig5", _fig5)]:
-            paths += _save(maker(study), out, name)
-    return paths
+    if drawers.size == 0:
+        return partial(draw_figures, study, out)
+    drawers.submit([(draw_figures, (study, out, names)) for names in SHARES])
+    return partial(_in_order, drawers)
+
+
+def _in_order(drawers: ForkedDrawers) -> list[pathlib.Path]:
+    """The children's paths, ordered as :data:`FIGURES` (PNG, PDF each)."""
+    by_stem: dict[str, list[pathlib.Path]] = {}
+    for path in (p for paths in drawers.collect() for p in paths):
+        by_stem.setdefault(path.stem, []).append(path)
+    return [path for name in FIGURES for path in by_stem[name]]

@@ -21,6 +21,7 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
+from ..figures.split import ForkedDrawers
 from ..io.atomic import TEMP_GLOB, atomic_path, write_text_atomic
 from ..io.config import RUN_KEYS, read_toml
 from ..io.lock import folder_lock
@@ -175,16 +176,25 @@ def reproduce(
         chunk_size=chunk_size,
         save_fields=rd2,
     )
-    tables = result.tables()
-    study = assemble_study(tables, nz=nz)
-    files = [write_netcdf(study, out / "study.nc")]
-    main = {c.id for c in paper_cases(nz)}
-    _write_csv(out / "summary.csv", _summary_rows(result, tables, lambda c: c.id in main))
-    files.append(out / "summary.csv")
-    if figures:
-        from ..figures.paper import make_figures
+    # the figures' processes are forked now, so that their imports overlap the assembly and
+    # their drawing the writing of study.nc and summary.csv (figures/split.py)
+    drawers = ForkedDrawers(["granmix.figures.paper"], workers) if figures else None
+    try:
+        tables = result.tables()
+        study = assemble_study(tables, nz=nz)
+        if drawers is not None:
+            from ..figures.paper import start_figures
 
-        files += make_figures(study, out)
+            pending = start_figures(study, out, drawers)
+        files = [write_netcdf(study, out / "study.nc")]
+        main = {c.id for c in paper_cases(nz)}
+        _write_csv(out / "summary.csv", _summary_rows(result, tables, lambda c: c.id in main))
+        files.append(out / "summary.csv")
+        if drawers is not None:
+            files += pending()
+    finally:
+        if drawers is not None:
+            drawers.close()
     elapsed = time.perf_counter() - start
     if np.isfinite(study["S_inf"].values).sum() == len(paper_cases(nz)):
         write_text_atomic(out / "report.md", render_report(study, elapsed))

@@ -1,0 +1,133 @@
+"""ForkedDrawers: shares run in forked children give the caller's result, and every failure of a
+child (an exception, a crash, a hang) ends with its share run again in the caller."""
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from granmix.figures import split
+from granmix.figures.split import ForkedDrawers, split_processes
+
+PARENT = os.getpid()
+
+needs_fork = pytest.mark.skipif(split_processes() == 0, reason="no fork or one CPU here")
+
+
+def write(path, text):
+    """A share: write ``text`` and the writer's pid to ``path``."""
+    Path(path).write_text(f"{text} {os.getpid()}")
+    return [Path(path)]
+
+
+def fail_in_child(path, text):
+    if os.getpid() != PARENT:
+        raise RuntimeError("only in the child")
+    return write(path, text)
+
+
+def crash_in_child(path, text):
+    if os.getpid() != PARENT:
+        os._exit(3)  # no answer, the pipe closes
+    return write(path, text)
+
+
+def hang_in_child(path, text):
+    if os.getpid() != PARENT:
+        time.sleep(60)
+    return write(path, text)
+
+
+def fail_everywhere(path, text):
+    raise ValueError("bad share")
+
+
+def writer(path):
+    return int(Path(path).read_text().split()[1])
+
+
+def test_one_process_runs_everything_here(tmp_path):
+    with ForkedDrawers((), processes=1) as drawers:
+        assert drawers.size == 0
+        got = drawers.run([(write, (tmp_path / f"{k}.txt", k)) for k in range(3)])
+    assert got == [[tmp_path / f"{k}.txt"] for k in range(3)]
+    assert {writer(p[0]) for p in got} == {PARENT}
+
+
+@needs_fork
+def test_the_child_draws_its_share(tmp_path):
+    with ForkedDrawers(["json"], processes=None) as drawers:
+        assert drawers.size == split.CHILDREN
+        shares = [(write, (tmp_path / f"{k}.txt", k)) for k in range(drawers.size + 1)]
+        got = drawers.run(shares)
+    assert got == [[tmp_path / f"{k}.txt"] for k in range(len(shares))]
+    assert writer(got[0][0]) == PARENT
+    assert all(writer(p[0]) != PARENT for p in got[1:])  # drawn elsewhere ...
+    assert [Path(p[0]).read_text().split()[0] for p in got] == [str(k) for k in range(len(got))]
+
+
+@needs_fork
+@pytest.mark.parametrize("share", [fail_in_child, crash_in_child])
+def test_a_failed_child_share_is_run_here(tmp_path, share):
+    with ForkedDrawers((), processes=2) as drawers:
+        shares = [(write, (tmp_path / "0.txt", 0))]
+        shares += [(share, (tmp_path / f"{k}.txt", k)) for k in range(1, drawers.size + 1)]
+        got = drawers.run(shares)
+    assert [writer(p[0]) for p in got] == [PARENT] * len(shares)
+
+
+@needs_fork
+def test_a_hung_child_is_stopped_and_its_share_run_here(tmp_path, monkeypatch):
+    monkeypatch.setattr(split, "CHILD_TIMEOUT", 1.0)
+    start = time.perf_counter()
+    with ForkedDrawers((), processes=2) as drawers:
+        children = [child for child, _ in drawers._children]
+        shares = [(write, (tmp_path / "0.txt", 0))]
+        shares += [(hang_in_child, (tmp_path / f"{k}.txt", k)) for k in range(1, drawers.size + 1)]
+        got = drawers.run(shares)
+    assert time.perf_counter() - start < 20.0
+    assert [writer(p[0]) for p in got] == [PARENT] * len(shares)
+    assert all(not c.is_alive() and c.exitcode is not None for c in children)
+
+
+@needs_fork
+def test_a_share_that_fails_everywhere_raises_here(tmp_path):
+    with ForkedDrawers((), processes=2) as drawers:
+        shares = [(write, (tmp_path / "0.txt", 0))]
+        shares += [(fail_everywhere, (tmp_path / "1.txt", 1))] * drawers.size
+        with pytest.raises(ValueError, match="bad share"):
+            drawers.run(shares)
+
+
+@needs_fork
+def test_an_error_here_stops_the_working_children_at_once(tmp_path):
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match="bad share"), ForkedDrawers((), 2) as drawers:
+        children = [child for child, _ in drawers._children]
+        shares = [(fail_everywhere, (tmp_path / "0.txt", 0))]
+        shares += [(hang_in_child, (tmp_path / "1.txt", 1))] * drawers.size
+        drawers.run(shares)
+    assert time.perf_counter() - start < 10.0  # not the child's 60 s, nor CHILD_TIMEOUT
+    assert all(not c.is_alive() for c in children)
+
+
+@needs_fork
+def test_closing_unused_children_ends_them(tmp_path):
+    drawers = ForkedDrawers(["json"], processes=2)
+    children = [child for child, _ in drawers._children]
+    drawers.close()
+    assert drawers.size == 0
+    assert all(c.exitcode == 0 for c in children)
+
+
+@needs_fork
+def test_the_shares_must_match_the_children(tmp_path):
+    with ForkedDrawers((), processes=2) as drawers, pytest.raises(ValueError, match="shares"):
+        drawers.submit([(write, (tmp_path / "0.txt", 0))] * (drawers.size + 2))
+
+
+def test_split_processes_follows_the_limit():
+    assert split_processes(1) == 0
+    assert split_processes(0) == 0
+    assert split_processes(None) in (0, split.CHILDREN)

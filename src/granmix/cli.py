@@ -419,7 +419,11 @@ _SCHEDULER_HELP = (
 @click.option("--nz", type=int, default=250, show_default=True, help="Cells (the paper: 250).")
 @click.option("--workers", type=int, default=None, help=_WORKERS_HELP)
 @click.option("--scheduler", default=None, metavar="local|tcp://HOST:PORT", help=_SCHEDULER_HELP)
-@click.option("--no-figures", is_flag=True, help="Skip the figures.")
+@click.option(
+    "--no-figures",
+    is_flag=True,
+    help="Skip the figures (drawn in two processes on Linux with 2+ CPUs; one with --workers 1).",
+)
 @click.option("--chunk-size", type=int, default=None, help=_CHUNK_HELP)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def reproduce(out, nz, workers, scheduler, no_figures, chunk_size, quiet) -> None:

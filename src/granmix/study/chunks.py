@@ -17,6 +17,7 @@ import os
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 from .._signals import Terminated, received
 from ..io.store import chunk_id
@@ -46,15 +47,16 @@ def _die_once() -> None:
 
 
 @dataclass(frozen=True)
-class Chunk:
-    """Cases computed together; ``fields`` are the ids of those whose phi_s is kept."""
+class CaseGroup:
+    """Cases of one grid computed together (the common part of :class:`Chunk` and the
+    N-species :class:`~granmix.study.mixture_sweep.MixtureChunk`); its id is the store's
+    :func:`~granmix.io.store.chunk_id` of the case ids."""
 
-    cases: tuple[Case, ...]
-    fields: frozenset[str] = frozenset()
+    cases: tuple[Any, ...]
 
     @property
     def nz(self) -> int:
-        return self.cases[0].nz
+        return int(self.cases[0].nz)
 
     @cached_property
     def ids(self) -> list[str]:
@@ -66,6 +68,14 @@ class Chunk:
 
     def __len__(self) -> int:
         return len(self.cases)
+
+
+@dataclass(frozen=True)
+class Chunk(CaseGroup):
+    """Cases computed together; ``fields`` are the ids of those whose phi_s is kept."""
+
+    cases: tuple[Case, ...]
+    fields: frozenset[str] = frozenset()
 
 
 def batchable(case: Case, fields: Collection[str] = ()) -> bool:

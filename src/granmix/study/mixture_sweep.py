@@ -20,17 +20,17 @@ import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 
 from .._signals import Terminated, received
 from ..io.lock import folder_lock
 from ..io.mixture_store import MixtureStore, mixture_group
-from ..io.store import STORE_NAME, chunk_id
+from ..io.store import STORE_NAME
 from ..params import ParameterError
 from ..runs.mixture import simulate_mixture, simulate_mixture_batch
 from ..runs.mixture_compact import MixtureCompact
 from .cases import CaseOutcome, SweepResult
+from .chunks import CaseGroup
 from .mixture_cases import MixtureCase
 
 __all__ = [
@@ -48,7 +48,7 @@ CHUNK_CASES_3_100 = 16
 
 # ---------------------------------------------------------------------------- chunks
 @dataclass(frozen=True)
-class MixtureChunk:
+class MixtureChunk(CaseGroup):
     """N-species cases computed together: one N, grid, closure, solver and end time."""
 
     cases: tuple[MixtureCase, ...]
@@ -56,21 +56,6 @@ class MixtureChunk:
     @property
     def n_species(self) -> int:
         return self.cases[0].n_species
-
-    @property
-    def nz(self) -> int:
-        return self.cases[0].nz
-
-    @cached_property
-    def ids(self) -> list[str]:
-        return [c.id for c in self.cases]
-
-    @property
-    def id(self) -> str:
-        return chunk_id(self.ids)
-
-    def __len__(self) -> int:
-        return len(self.cases)
 
 
 def default_mixture_chunk_size(n_species: int, nz: int) -> int:

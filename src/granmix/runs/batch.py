@@ -218,9 +218,7 @@ def _profile_times(t_profile: ArrayLike) -> Array:
 
 
 # ---------------------------------------------------------------------- exact steady states
-def steady_batch(
-    params: Sequence[Parameters], nz: int = 250, profiles: bool = True
-) -> xr.Dataset:
+def steady_batch(params: Sequence[Parameters], nz: int = 250, profiles: bool = True) -> xr.Dataset:
     """Exact steady states of many parameter sets, without time stepping.
 
     Returns ``Pe``, ``S_inf`` (exact), ``delta_m`` (exact curvature edges, wall rule) and the

@@ -57,6 +57,7 @@ from ..solvers.mixture_compiled import (
 )
 from ..variables import variable
 from .single import SolverError
+from .view import RunView
 
 __all__ = ["MixtureRun", "simulate_mixture", "simulate_mixture_batch", "mixture_parameters"]
 
@@ -86,7 +87,7 @@ def mixture_parameters(
 
 
 @dataclass
-class MixtureRun:
+class MixtureRun(RunView):
     """The result of :func:`simulate_mixture` (times in seconds unless named otherwise).
 
     Attributes
@@ -116,29 +117,9 @@ class MixtureRun:
     phi0: Array
 
     @property
-    def grid(self) -> Grid:
-        return self.model.grid
-
-    @property
-    def status(self) -> str:
-        return self.trajectory.status
-
-    @property
-    def steady(self) -> bool:
-        return self.trajectory.status == "steady"
-
-    @property
-    def t(self) -> Array:
-        return self.trajectory.t * self.model.seconds_per_t_diff
-
-    @property
     def phi(self) -> Array:
         """(t, species, z) cell averages."""
         return self.trajectory.phi
-
-    @property
-    def phi_final(self) -> Array:
-        return self.trajectory.phi[-1]
 
     @property
     def dbar(self) -> Array:
@@ -152,10 +133,6 @@ class MixtureRun:
     @property
     def S_species(self) -> Array:
         return species_segregation(self.phi, self.mixture.K)
-
-    @property
-    def M(self) -> Array:
-        return 1.0 - self.S
 
     @property
     def mass(self) -> Array:
@@ -189,14 +166,6 @@ class MixtureRun:
         tr = self.trajectory
         s_inf = self.S_inf if self.steady else self.S_inf_exact
         return tau_max_mixing(tr.t_steps, tr.S_steps, tr.dS_steps, self.ic, s_inf)
-
-    @property
-    def tau_m(self) -> float:
-        return self.tau_m_diff * self.model.seconds_per_t_diff
-
-    @property
-    def tau_m_hat(self) -> float:
-        return self.tau_m_diff * self.model.t_hat_per_t_diff
 
     @cached_property
     def mixing_layers(self) -> Array:

@@ -41,6 +41,7 @@ from ..params import ParameterError, Parameters, real_number, whole_number
 from ..profiles import ShearData
 from ..solvers import Solver, Trajectory, integrate
 from .dataset import run_to_dataset
+from .view import RunView
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -61,7 +62,7 @@ class SolverError(RuntimeError):
 
 
 @dataclass
-class Run:
+class Run(RunView):
     """The result of :func:`simulate`: samples, diagnostics and solver statistics.
 
     Attributes
@@ -96,59 +97,16 @@ class Run:
     exact_reason: str = ""
 
     # ------------------------------------------------------------------ axes
-    @property
-    def grid(self) -> Grid:
-        return self.model.grid
-
-    @property
-    def status(self) -> str:
-        return self.trajectory.status
-
-    @property
-    def success(self) -> bool:
-        return self.trajectory.success
-
-    @property
-    def steady(self) -> bool:
-        return self.trajectory.status == "steady"
-
-    @property
-    def t_diff(self) -> Array:
-        return self.trajectory.t
-
-    @property
-    def t(self) -> Array:
-        return self.trajectory.t * self.model.seconds_per_t_diff
-
-    @property
-    def t_hat(self) -> Array:
-        return self.trajectory.t * self.model.t_hat_per_t_diff
-
-    @property
-    def z_hat(self) -> Array:
-        return self.grid.centres
-
-    @property
-    def z(self) -> Array:
-        return self.grid.centres * self.params.layer_height
 
     @property
     def phi(self) -> Array:
         """phi_s at the sample times, shape (time, z)."""
         return self.trajectory.phi
 
-    @property
-    def phi_final(self) -> Array:
-        return self.trajectory.phi[-1]
-
     # ------------------------------------------------------------------ time series
     @cached_property
     def S(self) -> Array:
         return degree_of_segregation(self.phi, self.params.small_fraction)
-
-    @property
-    def M(self) -> Array:
-        return 1.0 - self.S
 
     @cached_property
     def _budget(self) -> tuple[Array, Array]:
@@ -242,14 +200,6 @@ class Run:
         return tau_max_mixing(
             tr.t_steps, tr.S_steps, tr.dS_steps, self.ic, s_inf, d2S_dt2=tr.d2S_steps
         )
-
-    @property
-    def tau_m(self) -> float:
-        return self.tau_m_diff * self.model.seconds_per_t_diff
-
-    @property
-    def tau_m_hat(self) -> float:
-        return self.tau_m_diff * self.model.t_hat_per_t_diff
 
     @cached_property
     def tau_seg_diff(self) -> float:

@@ -51,6 +51,8 @@ __all__ = [
     "grid_cases",
     "run_case",
     "run_sweep",
+    "SweepTable",
+    "sweep_table",
 ]
 
 
@@ -162,6 +164,57 @@ class Case:
         ]
         text = f"R_d={self.params.size_ratio:g} {self.ic} nz={self.nz} {self.solver.method}"
         return " ".join([text, *changed])
+
+
+@dataclass(frozen=True)
+class SweepTable:
+    """The ``[sweep]`` table of a sweep file, checked: the grid and the lists of starts, grids
+    and methods every grid point is run with."""
+
+    grid: dict[str, list[Any]]  #: [sweep.grid]: parameter name -> its non-empty list of values
+    ic: list[Any]  #: the starts (default ["stable"])
+    nz: list[Any]  #: the cell counts (default [250])
+    method: list[Any]  #: the methods (default ["EXTRAP"])
+    t_end: Any  #: the end time, or None (to steady state)
+    extra: dict[str, Any]  #: the values of the caller's extra keys that were given
+
+
+def sweep_table(spec: Mapping[str, Any], where: str, extra: Sequence[str] = ()) -> SweepTable:
+    """Check and split a sweep file's ``[sweep]`` table.
+
+    Parameters
+    ----------
+    spec : mapping
+        The table (keys ``ic``, ``nz``, ``method``, ``t_end``, ``grid`` and ``extra``).
+    where : str
+        The file, for the messages.
+    extra : sequence of str
+        Further keys the caller accepts (e.g. ``exact`` for N-species sweeps).
+
+    Returns
+    -------
+    SweepTable
+        The grid and the lists (a single value becomes a one-item list).
+    """
+    spec = dict(spec)
+    grid = spec.pop("grid", {})
+    if not isinstance(grid, dict):
+        raise ParameterError(f"{where}: grid must be a table [sweep.grid], got {grid!r}")
+    lists = {}
+    for key, default in (("ic", "stable"), ("nz", 250), ("method", "EXTRAP")):
+        value = spec.pop(key, [default])
+        lists[key] = value if isinstance(value, list) else [value]
+    t_end = spec.pop("t_end", None)
+    given = {key: spec.pop(key) for key in extra if key in spec}
+    if spec:
+        accepted = ", ".join(["ic", "nz", "method", "t_end", *extra, "grid"])
+        raise ParameterError(
+            f"{where}: unknown key [sweep] {sorted(spec)[0]!r}; accepted: {accepted}"
+        )
+    for name, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise ParameterError(f"{where}: [sweep.grid] {name} must be a non-empty list")
+    return SweepTable(grid, lists["ic"], lists["nz"], lists["method"], t_end, given)
 
 
 def grid_cases(

@@ -36,6 +36,7 @@ from ..study.cases import (
     check_scheduler,
     grid_cases,
     run_sweep,
+    sweep_table,
 )
 from ..study.mixture_cases import MixtureCase, has_mixture_names, load_mixture_sweep
 from ..study.mixture_outputs import (
@@ -448,31 +449,8 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case] | list[MixtureCase]
     cases: list[Case] = []
     spec = raw.get("sweep")
     if spec is not None:
-        spec = dict(spec)
-        grid = spec.pop("grid", {})
-        if not isinstance(grid, dict):
-            raise ParameterError(f"{where}: grid must be a table [sweep.grid], got {grid!r}")
-        lists = {}
-        for key in ("ic", "nz", "method"):
-            value = spec.pop(key, {"ic": ["stable"], "nz": [250], "method": ["EXTRAP"]}[key])
-            lists[key] = value if isinstance(value, list) else [value]
-        t_end = spec.pop("t_end", None)
-        if spec:
-            raise ParameterError(
-                f"{where}: unknown key [sweep] {sorted(spec)[0]!r}; accepted: "
-                "ic, nz, method, t_end, grid"
-            )
-        for name, values in grid.items():
-            if not isinstance(values, list) or not values:
-                raise ParameterError(f"{where}: [sweep.grid] {name} must be a non-empty list")
-        cases += grid_cases(
-            base,
-            grid,
-            lists["ic"],
-            lists["nz"],
-            lists["method"],
-            t_end=t_end,
-        )
+        st = sweep_table(spec, where)
+        cases += grid_cases(base, st.grid, st.ic, st.nz, st.method, t_end=st.t_end)
     for number, entry in enumerate(raw.get("cases", []), 1):
         if not isinstance(entry, dict):
             raise ParameterError(f"{where}: [[cases]] entry {number} must be a table")

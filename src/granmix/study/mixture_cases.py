@@ -31,7 +31,7 @@ from ..mixture_model import MixtureModel
 from ..params import ParameterError, Parameters
 from ..runs.mixture import mixture_parameters
 from ..solvers import Solver
-from .cases import canonical_id, solver_canonical
+from .cases import canonical_id, solver_canonical, sweep_table
 
 __all__ = ["MixtureCase", "has_mixture_names", "load_mixture_sweep", "mixture_grid_cases"]
 
@@ -251,28 +251,14 @@ def load_mixture_sweep(raw: Mapping[str, Any], where: str) -> list[MixtureCase]:
 
     spec = raw.get("sweep")
     if spec is not None:
-        spec = dict(spec)
-        grid = spec.pop("grid", {})
-        if not isinstance(grid, dict):
-            raise ParameterError(f"{where}: grid must be a table [sweep.grid], got {grid!r}")
-        lists = {}
-        for key in ("ic", "nz", "method"):
-            value = spec.pop(key, {"ic": ["stable"], "nz": [250], "method": ["EXTRAP"]}[key])
-            lists[key] = value if isinstance(value, list) else [value]
-        t_end = spec.pop("t_end", None)
-        exact = spec.pop("exact", True)
-        if spec:
-            raise ParameterError(
-                f"{where}: unknown key [sweep] {sorted(spec)[0]!r}; accepted: "
-                "ic, nz, method, t_end, exact, grid"
-            )
-        for name, values in grid.items():
-            if not isinstance(values, list) or not values:
-                raise ParameterError(f"{where}: [sweep.grid] {name} must be a non-empty list")
-            if name in MIXTURE_FIELDS and not all(isinstance(v, list) for v in values):
+        st = sweep_table(spec, where, extra=("exact",))
+        grid, t_end, exact = st.grid, st.t_end, st.extra.get("exact", True)
+        lists = {"ic": st.ic, "nz": st.nz, "method": st.method}
+        for name, column in grid.items():
+            if name in MIXTURE_FIELDS and not all(isinstance(v, list) for v in column):
                 raise ParameterError(
                     f"{where}: [sweep.grid] {name} must be a list of lists, one list per grid "
-                    f"point (e.g. {name} = [[0.2, 0.3, 0.5], [0.4, 0.3, 0.3]]), got {values!r}"
+                    f"point (e.g. {name} = [[0.2, 0.3, 0.5], [0.4, 0.3, 0.3]]), got {column!r}"
                 )
         names = list(grid)
         for point in itertools.product(*(grid[n] for n in names)):

@@ -9,8 +9,9 @@ Run by hand:  python benchmarks/bench_sweep_store.py [--big] [--dask N [--dask-o
 2. ``granmix reproduce --no-figures`` (164 cases on three grids) against ``simulate_batch`` of
    those cases (target <= 10x), and with figures (target: at most 3 s more); ``--rounds N``
    alternates the two N times (fresh folders) and prints the medians, the spread and the load,
-   then the figure phase alone in this process (``make_figures`` on the study written: wall and
-   CPU time, the matplotlib import apart), which other jobs on the machine disturb less.
+   then the figure phase alone in this process (``make_figures`` on the study written, in one
+   process and in two, alternated: wall and CPU time, the forked child's CPU included, the
+   matplotlib import apart), which other jobs on the machine disturb less.
 3. Linear cost: the in-process sweep of 10^3 cases and (``--big``) 10^4 cases, per case.
 4. ``--dask N``: N transient cases (the issue asks 10^5) through a dask LocalCluster of 2
    workers: wall time, cases per second per worker, peak memory of the process tree (summed
@@ -179,29 +180,42 @@ def dask_run(tmp: Path, n_cases: int) -> None:
     )
 
 
+def _cpu() -> float:
+    """CPU time of this process and of its children that have ended [s]."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def figure_phase(study_nc: Path, out: Path, rounds: int) -> None:
-    """``make_figures`` alone in this process: wall and CPU time per round (the first pays the
-    matplotlib import and the font caches; that import is timed apart)."""
+    """``make_figures`` alone in this process, in one process (``processes=1``) and in two (this
+    one and a forked child, the default where possible), alternated: wall and CPU time per
+    round, the child's CPU included (the first round pays the font caches; the matplotlib
+    import is timed apart)."""
     from granmix import open_dataset
 
     study = open_dataset(study_nc).load()
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0 = time.perf_counter(), _cpu()
     import matplotlib.pyplot  # noqa: F401
 
-    t_imp, c_imp = time.perf_counter() - t0, time.process_time() - c0
+    t_imp, c_imp = time.perf_counter() - t0, _cpu() - c0
     from granmix.figures.paper import make_figures
+    from granmix.figures.split import split_processes
 
     print(f"\n-- the figure phase in this process (import matplotlib.pyplot: wall {t_imp:.2f} s, "
-          f"CPU {c_imp:.2f} s)")  # fmt: skip
-    walls, cpus = [], []
+          f"CPU {c_imp:.2f} s); two processes possible here: {split_processes() > 0}")  # fmt: skip
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    cpus: dict[int, list[float]] = {1: [], 2: []}
     for r in range(max(rounds, 2)):
-        t0, c0 = time.perf_counter(), time.process_time()
-        make_figures(study, out / str(r))
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-        print(f"make_figures round {r + 1}: wall {walls[-1]:5.2f} s, CPU {cpus[-1]:5.2f} s")
-    wall, cpu = statistics.median(walls), statistics.median(cpus)
-    print(f"median wall {wall:.2f} s, median CPU {cpu:.2f} s")
+        for procs in (1, 2):
+            t0, c0 = time.perf_counter(), _cpu()
+            make_figures(study, out / f"{r}-{procs}", processes=procs)
+            walls[procs].append(time.perf_counter() - t0)
+            cpus[procs].append(_cpu() - c0)
+            print(f"make_figures round {r + 1}, {procs} process(es): wall "
+                  f"{walls[procs][-1]:5.2f} s, CPU {cpus[procs][-1]:5.2f} s")  # fmt: skip
+    for procs in (1, 2):
+        wall, cpu = statistics.median(walls[procs]), statistics.median(cpus[procs])
+        print(f"{procs} process(es): median wall {wall:.2f} s, median CPU {cpu:.2f} s")
 
 
 def main() -> None:

@@ -87,31 +87,36 @@ def test_a_run_leaves_the_threads_floating_point_mode_as_it_was():
 
 @pytest.mark.parametrize("pivot", [False, True])
 def test_unrolled_two_by_two_block_thomas_is_the_general_one(pivot):
-    from granmix.solvers.mixture_kernels import _factor2, _factor_n, _solve2, _solve_n
+    from granmix.solvers.mixture_kernels import _factor, _factor_n, _solve, _solve_n
 
     nz, m, gh = 50, 2, 0.3
     lower, diag, upper = (RNG.normal(size=(nz, m, m)) for _ in range(3))
-    if pivot:  # large off-diagonal entries: the pivot rows swap
+    if pivot:  # large off-diagonal entries: the general LU swaps its pivot rows
         diag[:, 1, 0] += 50.0
-    lower[::7, 0, 1] = 0.0  # the skipped zero products
+    lower[::7, 0, 1] = 0.0
     r = RNG.normal(size=(m, nz))
-    got: list[np.ndarray] = []
-    ref: list[np.ndarray] = []
-    for fac, sol, into in ((_factor2, _solve2, got), (_factor_n, _solve_n, ref)):
-        lu, x = np.zeros((nz, m, m)), np.zeros((nz, m, m))
+    outs: list[np.ndarray] = []
+    xs: list[np.ndarray] = []
+    for two in (True, False):
+        lu, x, pl = np.zeros((nz, m, m)), np.zeros((nz, m, m)), np.zeros((nz, m, m))
         piv = np.zeros((nz, m), dtype=np.int64)
-        assert fac(lower, diag, upper, gh, lu, piv, x)
         out = np.empty((m, nz))
-        sol(lu, piv, x, lower, gh, r, out, np.empty((nz, m)))
-        into.extend([lu, piv, x, out, r])
-    np.testing.assert_array_equal(got[1], ref[1])
-    if pivot:
-        assert got[1][:, 0].all()
-    for a, b in zip(got, ref, strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
-    # and the solve solves: M out = r, M = I - gh J
-    lu, piv, x, out, r = ref
-    mv = out - gh * np.einsum("cik,kc->ic", diag, out)
-    mv[:, 1:] -= gh * np.einsum("cik,kc->ic", lower[1:], out[:, :-1])
-    mv[:, :-1] -= gh * np.einsum("cik,kc->ic", upper[:-1], out[:, 1:])
-    np.testing.assert_allclose(mv, r, atol=1e-10)
+        if two:  # the dispatcher takes the unrolled explicit-inverse path for 2 x 2 blocks
+            assert _factor(lower, diag, upper, gh, lu, piv, x, pl)
+            _solve(lu, piv, x, pl, lower, gh, r, out, np.empty((nz, m)))
+        else:
+            assert _factor_n(lower, diag, upper, gh, lu, piv, x)
+            _solve_n(lu, piv, x, lower, gh, r, out, np.empty((nz, m)))
+            if pivot:
+                assert piv[:, 0].all()
+        outs.append(out)
+        xs.append(x)
+    # X_c = M'_c^-1 (-gh U_c) and the solution are the same to round-off either way
+    np.testing.assert_allclose(xs[0], xs[1], rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(outs[0], outs[1], rtol=1e-11, atol=1e-13)
+    # and each solves: M out = r, M = I - gh J
+    for out in outs:
+        mv = out - gh * np.einsum("cik,kc->ic", diag, out)
+        mv[:, 1:] -= gh * np.einsum("cik,kc->ic", lower[1:], out[:, :-1])
+        mv[:, :-1] -= gh * np.einsum("cik,kc->ic", upper[:-1], out[:, 1:])
+        np.testing.assert_allclose(mv, r, atol=1e-10)

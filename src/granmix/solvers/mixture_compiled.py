@@ -98,17 +98,26 @@ for _i in range(1, 6):
 _RODAS_M = np.array([*_a[6:], 1.0, 1.0])
 
 
+@nb.njit(cache=True, nogil=True)
+def _factors(m, nz):
+    """The block factorisation's arrays (lu, piv, x, pl, zc) of :func:`_factor` and
+    :func:`_solve`."""
+    return (np.empty((nz, m, m)), np.empty((nz, m), dtype=np.int64), np.empty((nz, m, m)),
+            np.empty((nz, m, m)), np.empty((nz, m)))  # fmt: skip
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _ros2(h, y, f0, mod, lo, di, up, lu, piv, x, zc, work, ks, ym, fs, y_new, f_new, jac_new):
+def _ros2(h, y, f0, mod, lo, di, up, fac, work, ks, ym, fs, y_new, f_new, jac_new):
     """One ROS2 step (module docstring): y_new, f_new = f(y_new) and the Jacobian at y_new;
     returns (ok, the error estimate's stage combination in ``ks[2]``, rhs calls)."""
     m, nz = y.shape
     gh = _D * h
-    if not _factor(lo, di, up, gh, lu, piv, x):
+    lu, piv, x, pl, zc = fac
+    if not _factor(lo, di, up, gh, lu, piv, x, pl):
         return False, 0
     k1, k2, k3 = ks[0], ks[1], ks[2]
     f1, r = fs[0], fs[1]
-    _solve(lu, piv, x, lo, gh, f0, k1, zc)
+    _solve(lu, piv, x, pl, lo, gh, f0, k1, zc)
     for i in range(m):
         for c in range(nz):
             ym[i, c] = y[i, c] + 0.5 * h * k1[i, c]
@@ -116,7 +125,7 @@ def _ros2(h, y, f0, mod, lo, di, up, lu, piv, x, zc, work, ks, ym, fs, y_new, f_
     for i in range(m):
         for c in range(nz):
             r[i, c] = f1[i, c] - k1[i, c]
-    _solve(lu, piv, x, lo, gh, r, k2, zc)
+    _solve(lu, piv, x, pl, lo, gh, r, k2, zc)
     for i in range(m):
         for c in range(nz):
             k2[i, c] += k1[i, c]
@@ -125,7 +134,7 @@ def _ros2(h, y, f0, mod, lo, di, up, lu, piv, x, zc, work, ks, ym, fs, y_new, f_
     for i in range(m):
         for c in range(nz):
             r[i, c] = f_new[i, c] - _E32 * (k2[i, c] - f1[i, c]) - 2.0 * (k1[i, c] - f0[i, c])
-    _solve(lu, piv, x, lo, gh, r, k3, zc)
+    _solve(lu, piv, x, pl, lo, gh, r, k3, zc)
     for i in range(m):
         for c in range(nz):
             k3[i, c] = (h / 6.0) * (k1[i, c] - 2.0 * k2[i, c] + k3[i, c])
@@ -133,14 +142,16 @@ def _ros2(h, y, f0, mod, lo, di, up, lu, piv, x, zc, work, ks, ym, fs, y_new, f_
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _rodas4(h, y, f0, mod, lo, di, up, lu, piv, x, zc, work, ks, ym, fs, y_new, f_new, jac_new):
+def _rodas4(h, y, f0, mod, lo, di, up, fac, work, ks, ym, fs, y_new, f_new, jac_new):
     """One RODAS4 step (Hairer & Wanner 1996, Sect. IV.7; six stages, order 4, embedded
     order 3, stiffly accurate): with M = I - gamma h J,
     M k_i = gamma h f(y + sum_j a_ij k_j) + gamma sum_j c_ij k_j, y_new = y + sum_j m_j k_j,
-    error estimate k_6. Same outputs as :func:`_ros2` (the error in ``ks[5]``)."""
+    error estimate k_6. Same outputs as :func:`_ros2` (the error in ``ks[5]``). The stage sums
+    run one earlier stage at a time over whole contiguous rows (vectorised)."""
     m, nz = y.shape
     gh = _RODAS_GAMMA * h
-    if not _factor(lo, di, up, gh, lu, piv, x):
+    lu, piv, x, pl, zc = fac
+    if not _factor(lo, di, up, gh, lu, piv, x, pl):
         return False, 0
     r = fs[0]
     for s in range(6):
@@ -149,25 +160,32 @@ def _rodas4(h, y, f0, mod, lo, di, up, lu, piv, x, zc, work, ks, ym, fs, y_new, 
         else:
             for i in range(m):
                 for c in range(nz):
-                    acc = y[i, c]
-                    for j in range(s):
-                        acc += _RODAS_A[s, j] * ks[j, i, c]
-                    ym[i, c] = acc
+                    ym[i, c] = y[i, c]
+            for j in range(s):
+                a = _RODAS_A[s, j]
+                if a != 0.0:
+                    for i in range(m):
+                        for c in range(nz):
+                            ym[i, c] += a * ks[j, i, c]
             fst = fs[1]
             _ev(ym, mod, False, fst, jac_new[0], jac_new[1], jac_new[2], work)
         for i in range(m):
             for c in range(nz):
-                acc = gh * fst[i, c]
-                for j in range(s):
-                    acc += _RODAS_GAMMA * _RODAS_C[s, j] * ks[j, i, c]
-                r[i, c] = acc
-        _solve(lu, piv, x, lo, gh, r, ks[s], zc)
+                r[i, c] = gh * fst[i, c]
+        for j in range(s):
+            g = _RODAS_GAMMA * _RODAS_C[s, j]
+            for i in range(m):
+                for c in range(nz):
+                    r[i, c] += g * ks[j, i, c]
+        _solve(lu, piv, x, pl, lo, gh, r, ks[s], zc)
     for i in range(m):
         for c in range(nz):
-            acc = y[i, c]
-            for j in range(6):
-                acc += _RODAS_M[j] * ks[j, i, c]
-            y_new[i, c] = acc
+            y_new[i, c] = y[i, c]
+    for j in range(6):
+        a = _RODAS_M[j]
+        for i in range(m):
+            for c in range(nz):
+                y_new[i, c] += a * ks[j, i, c]
     _ev(y_new, mod, True, f_new, jac_new[0], jac_new[1], jac_new[2], work)
     return True, 5
 
@@ -200,9 +218,7 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
     fs = np.empty((2, m, nz))
     jac = np.empty((3, nz, m, m))
     jac_new = np.empty((3, nz, m, m))
-    lu, x = np.empty((nz, m, m)), np.empty((nz, m, m))
-    piv = np.empty((nz, m), dtype=np.int64)
-    zc = np.empty((nz, m))
+    fac = _factors(m, nz)
     expo = -1.0 / 4.0 if order4 else -1.0 / 3.0
     e_row = 5 if order4 else 2
     cap = 1024
@@ -228,10 +244,10 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
             break
         h = min(h, t_bound - t)
         if order4:
-            ok, calls = _rodas4(h, y, f0, mod, jac[0], jac[1], jac[2], lu, piv, x, zc, work, ks,
+            ok, calls = _rodas4(h, y, f0, mod, jac[0], jac[1], jac[2], fac, work, ks,
                                 ym, fs, y_new, f_new, jac_new)  # fmt: skip
         else:
-            ok, calls = _ros2(h, y, f0, mod, jac[0], jac[1], jac[2], lu, piv, x, zc, work, ks,
+            ok, calls = _ros2(h, y, f0, mod, jac[0], jac[1], jac[2], fac, work, ks,
                               ym, fs, y_new, f_new, jac_new)  # fmt: skip
         err = np.inf
         if ok:
@@ -310,15 +326,14 @@ def _fixed(y0, mod, h, n_steps, order4):
     f0, f_new = np.empty((m, nz)), np.empty((m, nz))
     ks, fs = np.empty((6, m, nz)), np.empty((2, m, nz))
     jac, jac_new = np.empty((3, nz, m, m)), np.empty((3, nz, m, m))
-    lu, x, zc = np.empty((nz, m, m)), np.empty((nz, m, m)), np.empty((nz, m))
-    piv = np.empty((nz, m), dtype=np.int64)
+    fac = _factors(m, nz)
     _ev(y, mod, True, f0, jac[0], jac[1], jac[2], work)
     for _ in range(n_steps):
         if order4:
-            _rodas4(h, y, f0, mod, jac[0], jac[1], jac[2], lu, piv, x, zc, work, ks, ym, fs,
+            _rodas4(h, y, f0, mod, jac[0], jac[1], jac[2], fac, work, ks, ym, fs,
                     y_new, f_new, jac_new)  # fmt: skip
         else:
-            _ros2(h, y, f0, mod, jac[0], jac[1], jac[2], lu, piv, x, zc, work, ks, ym, fs,
+            _ros2(h, y, f0, mod, jac[0], jac[1], jac[2], fac, work, ks, ym, fs,
                   y_new, f_new, jac_new)  # fmt: skip
         y, y_new = y_new, y
         f0, f_new = f_new, f0

@@ -385,9 +385,15 @@ def _solve_n(lu, piv, x, lower, gh, r, out, zc):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _factor2(lower, diag, upper, gh, lu, piv, x):
-    """:func:`_factor_n` for 2 x 2 blocks (three species), unrolled: the same operations in the
-    same order, without the loop overheads that dominate blocks this small."""
+def _factor2(lower, diag, upper, gh, inv, pl, x):
+    """Block Thomas for 2 x 2 blocks (three species), unrolled, in the explicit-inverse form:
+    the pivot M'_c = I - gh D_c + gh L_c X_{c-1} is inverted by Cramer's rule (forward stable
+    for 2 x 2 systems: Higham 2002, *Accuracy and Stability of Numerical Algorithms*,
+    Sect. 1.10.1), ``inv[c]`` = M'_c^-1, ``pl[c]`` = M'_c^-1 gh L_c and ``x[c]`` =
+    M'_c^-1 (-gh U_c). The forward sweep of :func:`_solve2` is then z_c = inv_c r_c +
+    pl_c z_{c-1}: two multiply-adds on the cell-to-cell chain instead of a pivoted LU solve
+    with two divisions (the solve is latency-bound at this block size). False if a pivot block
+    is singular or not finite."""
     nz = diag.shape[0]
     x00 = x01 = x10 = x11 = 0.0
     for c in range(nz):
@@ -395,101 +401,71 @@ def _factor2(lower, diag, upper, gh, lu, piv, x):
         w01 = -gh * diag[c, 0, 1]
         w10 = -gh * diag[c, 1, 0]
         w11 = 1.0 - gh * diag[c, 1, 1]
+        l00 = l01 = l10 = l11 = 0.0
         if c > 0:
             l00, l01 = gh * lower[c, 0, 0], gh * lower[c, 0, 1]
             l10, l11 = gh * lower[c, 1, 0], gh * lower[c, 1, 1]
-            if l00 != 0.0:
-                w00 += l00 * x00
-                w01 += l00 * x01
-            if l01 != 0.0:
-                w00 += l01 * x10
-                w01 += l01 * x11
-            if l10 != 0.0:
-                w10 += l10 * x00
-                w11 += l10 * x01
-            if l11 != 0.0:
-                w10 += l11 * x10
-                w11 += l11 * x11
-        big = abs(w00)
-        swap = abs(w10) > big
-        if swap:
-            big = abs(w10)
-            w00, w01, w10, w11 = w10, w11, w00, w01
-        piv[c, 0] = 1 if swap else 0
-        piv[c, 1] = 1
-        if not (big > 0.0) or not np.isfinite(big):
+            w00 += l00 * x00 + l01 * x10
+            w01 += l00 * x01 + l01 * x11
+            w10 += l10 * x00 + l11 * x10
+            w11 += l10 * x01 + l11 * x11
+        det = w00 * w11 - w01 * w10
+        if not (det != 0.0) or not np.isfinite(det):
             return False
-        fac = w10 * (1.0 / w00)
-        w10 = fac
-        if fac != 0.0:
-            w11 -= fac * w01
-        big = abs(w11)
-        if not (big > 0.0) or not np.isfinite(big):
-            return False
-        lu[c, 0, 0], lu[c, 0, 1], lu[c, 1, 0], lu[c, 1, 1] = w00, w01, w10, w11
+        rd = 1.0 / det
+        i00, i01, i10, i11 = w11 * rd, -w01 * rd, -w10 * rd, w00 * rd
+        inv[c, 0, 0], inv[c, 0, 1], inv[c, 1, 0], inv[c, 1, 1] = i00, i01, i10, i11
+        pl[c, 0, 0] = i00 * l00 + i01 * l10
+        pl[c, 0, 1] = i00 * l01 + i01 * l11
+        pl[c, 1, 0] = i10 * l00 + i11 * l10
+        pl[c, 1, 1] = i10 * l01 + i11 * l11
         if c < nz - 1:
-            x00, x01 = -gh * upper[c, 0, 0], -gh * upper[c, 0, 1]
-            x10, x11 = -gh * upper[c, 1, 0], -gh * upper[c, 1, 1]
-            if swap:
-                x00, x01, x10, x11 = x10, x11, x00, x01
-            if w10 != 0.0:
-                x10 -= w10 * x00
-                x11 -= w10 * x01
-            dinv = 1.0 / w11
-            x10 *= dinv
-            x11 *= dinv
-            if w01 != 0.0:
-                x00 -= w01 * x10
-                x01 -= w01 * x11
-            dinv = 1.0 / w00
-            x00 *= dinv
-            x01 *= dinv
+            u00, u01 = -gh * upper[c, 0, 0], -gh * upper[c, 0, 1]
+            u10, u11 = -gh * upper[c, 1, 0], -gh * upper[c, 1, 1]
+            x00 = i00 * u00 + i01 * u10
+            x01 = i00 * u01 + i01 * u11
+            x10 = i10 * u00 + i11 * u10
+            x11 = i10 * u01 + i11 * u11
             x[c, 0, 0], x[c, 0, 1], x[c, 1, 0], x[c, 1, 1] = x00, x01, x10, x11
     return True
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _solve2(lu, piv, x, lower, gh, r, out, zc):
-    """:func:`_solve_n` for 2 x 2 blocks, unrolled (the same operations in the same order)."""
+def _solve2(inv, pl, x, r, out, zc):
+    """out (2, nz) = M^-1 r with the factors of :func:`_factor2` (``zc`` (nz, 2): work)."""
     nz = r.shape[1]
     z0 = z1 = 0.0
     for c in range(nz):
-        v0, v1 = r[0, c], r[1, c]
-        if c > 0:
-            v0 += gh * lower[c, 0, 0] * z0
-            v0 += gh * lower[c, 0, 1] * z1
-            v1 += gh * lower[c, 1, 0] * z0
-            v1 += gh * lower[c, 1, 1] * z1
-        if piv[c, 0] != 0:
-            v0, v1 = v1, v0
-        v1 = v1 - lu[c, 1, 0] * v0
-        v1 = v1 / lu[c, 1, 1]
-        v0 = (v0 - lu[c, 0, 1] * v1) / lu[c, 0, 0]
+        r0, r1 = r[0, c], r[1, c]
+        v0 = inv[c, 0, 0] * r0 + inv[c, 0, 1] * r1
+        v1 = inv[c, 1, 0] * r0 + inv[c, 1, 1] * r1
+        v0 += pl[c, 0, 0] * z0 + pl[c, 0, 1] * z1
+        v1 += pl[c, 1, 0] * z0 + pl[c, 1, 1] * z1
         z0, z1 = v0, v1
         zc[c, 0], zc[c, 1] = v0, v1
     out[0, nz - 1], out[1, nz - 1] = z0, z1
     for c in range(nz - 2, -1, -1):
-        o0 = zc[c, 0] - x[c, 0, 0] * z0
-        o0 -= x[c, 0, 1] * z1
-        o1 = zc[c, 1] - x[c, 1, 0] * z0
-        o1 -= x[c, 1, 1] * z1
+        o0 = zc[c, 0] - (x[c, 0, 0] * z0 + x[c, 0, 1] * z1)
+        o1 = zc[c, 1] - (x[c, 1, 0] * z0 + x[c, 1, 1] * z1)
         out[0, c], out[1, c] = o0, o1
         z0, z1 = o0, o1
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _factor(lower, diag, upper, gh, lu, piv, x):
-    """Block Thomas for M = I - gh J (:func:`_factor_n`; :func:`_factor2` for three species)."""
+def _factor(lower, diag, upper, gh, lu, piv, x, pl):
+    """Block Thomas for M = I - gh J (:func:`_factor_n`; :func:`_factor2` for three species,
+    which keeps M'_c^-1 in ``lu`` and M'_c^-1 gh L_c in ``pl`` and leaves ``piv`` alone)."""
     if diag.shape[1] == 2:
-        return _factor2(lower, diag, upper, gh, lu, piv, x)
+        return _factor2(lower, diag, upper, gh, lu, pl, x)
     return _factor_n(lower, diag, upper, gh, lu, piv, x)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _solve(lu, piv, x, lower, gh, r, out, zc):
-    """out = M^-1 r (:func:`_solve_n`; :func:`_solve2` for three species)."""
+def _solve(lu, piv, x, pl, lower, gh, r, out, zc):
+    """out = M^-1 r with the factors of :func:`_factor` (:func:`_solve_n`; :func:`_solve2`
+    for three species)."""
     if r.shape[0] == 2:
-        _solve2(lu, piv, x, lower, gh, r, out, zc)
+        _solve2(lu, pl, x, r, out, zc)
     else:
         _solve_n(lu, piv, x, lower, gh, r, out, zc)
 

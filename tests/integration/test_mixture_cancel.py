@@ -1,7 +1,7 @@
 """SIGTERM and Ctrl-C stop the compiled N-species loop within a step.
 
-Each test starts a case that takes well over 20 s (30 species, nz = 1000: about a minute on a
-2-core machine), in a subprocess whose ``_integrate`` prints a marker as the compiled loop
+Each test starts a case that takes well over the test's waits (30 species, nz = 1000: many
+seconds with either compiled scheme on a 2-core machine), in a subprocess whose ``_integrate`` prints a marker as the compiled loop
 starts, so that the signal surely arrives inside the compiled call (in the worker thread), not
 during the imports. Before cancellation existed, a signal there waited for the loop to return.
 """
@@ -20,12 +20,13 @@ import pytest
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
-#: 30 species between 60 and 140 um, equal fractions: about 1/4 s a step at nz = 1000
+#: 30 species between 60 and 140 um, equal fractions (a long run at nz = 1000)
 _D = ",".join(f"{x:.6g}" for x in np.geomspace(60e-6, 140e-6, 30))
 _K = ",".join([repr(1 / 30)] * 29 + [repr(1 - 29 / 30)])
 
-#: the compiled loop ``{name}`` (``_integrate``, or ``_integrate_many`` for a batch; the latter
-#: calls the former inside numba, so only one is wrapped) says on stderr when it starts
+#: the compiled loop ``{name}`` (``_integrate_bdf``, the NDF loop a single run of 30 species
+#: takes, or ``_integrate_many`` for a batch; the latter calls the former inside numba, so only
+#: one is wrapped) says on stderr when it starts
 _MARK = """
 import sys
 import granmix.solvers.mixture_compiled as mc
@@ -52,9 +53,10 @@ def _compiled() -> None:
     import granmix as gm
     from granmix import Mixture, simulate_mixture, simulate_mixture_batch
 
-    mix = Mixture([50e-6, 80e-6, 143e-6], [0.3, 0.3, 0.4])
-    simulate_mixture(gm.Parameters(), mix, nz=40, t_end=1.0)
-    simulate_mixture_batch([gm.Parameters()] * 2, [mix, mix], nz=40, t_end=1.0)
+    for mix in (Mixture([50e-6, 80e-6, 143e-6], [0.3, 0.3, 0.4]),  # RODAS4
+                Mixture([50e-6, 70e-6, 100e-6, 143e-6], [0.25] * 4)):  # the NDF  # fmt: skip
+        simulate_mixture(gm.Parameters(), mix, nz=40, t_end=1.0)
+        simulate_mixture_batch([gm.Parameters()] * 2, [mix, mix], nz=40, t_end=1.0)
 
 
 def _signal_while_computing(code: str, sig: int) -> tuple[subprocess.Popen[str], str, float]:
@@ -80,7 +82,7 @@ def test_sigterm_stops_an_n_species_cli_run_within_a_step(tmp_path: Path) -> Non
     out = tmp_path / "run.nc"
     argv = ["run", "--param", f"diameters={_D}", "--param", f"fractions={_K}", "--nz", "1000"]
     argv += ["--out", str(out)]
-    code = _MARK.format(name="_integrate") + f"from granmix.cli import main\nmain({argv!r})\n"
+    code = _MARK.format(name="_integrate_bdf") + f"from granmix.cli import main\nmain({argv!r})\n"
     proc, err, waited = _signal_while_computing(code, signal.SIGTERM)
     assert proc.returncode == 143, err
     assert err.strip().splitlines() == ["granmix: terminated"], err

@@ -85,38 +85,57 @@ def test_a_run_leaves_the_threads_floating_point_mode_as_it_was():
     assert got == [pytest.approx(1e-310, rel=1e-6)]
 
 
-@pytest.mark.parametrize("pivot", [False, True])
-def test_unrolled_two_by_two_block_thomas_is_the_general_one(pivot):
-    from granmix.solvers.mixture_kernels import _factor, _factor_n, _solve, _solve_n
-
-    nz, m, gh = 50, 2, 0.3
+def _blocks(nz, m, pivot):
     lower, diag, upper = (RNG.normal(size=(nz, m, m)) for _ in range(3))
-    if pivot:  # large off-diagonal entries: the general LU swaps its pivot rows
+    if pivot:  # large off-diagonal entries: the LU swaps its pivot rows
         diag[:, 1, 0] += 50.0
     lower[::7, 0, 1] = 0.0
+    return lower, diag, upper
+
+
+def _applied(lower, diag, upper, gh, out):
+    """M out, M = I - gh J (J block tridiagonal)."""
+    mv = out - gh * np.einsum("cik,kc->ic", diag, out)
+    mv[:, 1:] -= gh * np.einsum("cik,kc->ic", lower[1:], out[:, :-1])
+    mv[:, :-1] -= gh * np.einsum("cik,kc->ic", upper[:-1], out[:, 1:])
+    return mv
+
+
+@pytest.mark.parametrize("pivot", [False, True])
+@pytest.mark.parametrize("m", [2, 3, 9])
+def test_block_thomas_solves_and_the_two_by_two_path_is_the_general_one(pivot, m):
+    from granmix.solvers.mixture_kernels import _factor, _factor_n, _solve, _solve_n
+
+    nz, gh = 50, 0.3
+    lower, diag, upper = _blocks(nz, m, pivot)
     r = RNG.normal(size=(m, nz))
     outs: list[np.ndarray] = []
     xs: list[np.ndarray] = []
-    for two in (True, False):
+    for fac, sol in ((_factor, _solve), (_factor_n, _solve_n)):
         lu, x, pl = np.zeros((nz, m, m)), np.zeros((nz, m, m)), np.zeros((nz, m, m))
         piv = np.zeros((nz, m), dtype=np.int64)
         out = np.empty((m, nz))
-        if two:  # the dispatcher takes the unrolled explicit-inverse path for 2 x 2 blocks
-            assert _factor(lower, diag, upper, gh, lu, piv, x, pl)
-            _solve(lu, piv, x, pl, lower, gh, r, out, np.empty((nz, m)))
-        else:
-            assert _factor_n(lower, diag, upper, gh, lu, piv, x)
-            _solve_n(lu, piv, x, lower, gh, r, out, np.empty((nz, m)))
-            if pivot:
-                assert piv[:, 0].all()
+        assert fac(lower, diag, upper, gh, lu, piv, x, pl)
+        sol(lu, pl, x, r, out, np.empty((nz, m)))
+        if pivot and fac is _factor_n:
+            assert piv[:, 0].all()
+        # each solves M out = r
+        np.testing.assert_allclose(_applied(lower, diag, upper, gh, out), r, atol=1e-10)
         outs.append(out)
         xs.append(x)
-    # X_c = M'_c^-1 (-gh U_c) and the solution are the same to round-off either way
+    # the dispatcher (the unrolled path for 2 x 2 blocks) and the general loops agree: the
+    # same X_c = M'_c^-1 (-gh U_c) and solution to round-off
     np.testing.assert_allclose(xs[0], xs[1], rtol=1e-11, atol=1e-13)
     np.testing.assert_allclose(outs[0], outs[1], rtol=1e-11, atol=1e-13)
-    # and each solves: M out = r, M = I - gh J
-    for out in outs:
-        mv = out - gh * np.einsum("cik,kc->ic", diag, out)
-        mv[:, 1:] -= gh * np.einsum("cik,kc->ic", lower[1:], out[:, :-1])
-        mv[:, :-1] -= gh * np.einsum("cik,kc->ic", upper[:-1], out[:, 1:])
-        np.testing.assert_allclose(mv, r, atol=1e-10)
+
+
+def test_a_singular_pivot_block_is_reported():
+    from granmix.solvers.mixture_kernels import _factor
+
+    for m in (2, 4):
+        nz = 5
+        lower, upper = np.zeros((nz, m, m)), np.zeros((nz, m, m))
+        diag = np.zeros((nz, m, m))
+        diag[2] = np.eye(m)  # M'_2 = I - I = 0
+        args = (np.zeros((nz, m, m)), np.zeros((nz, m), dtype=np.int64), np.zeros((nz, m, m)))
+        assert not _factor(lower, diag, upper, 1.0, args[0], args[1], args[2], np.zeros((nz, m, m)))

@@ -111,3 +111,77 @@ def test_chunked_batch_is_the_same(monkeypatch):
     for a, b in zip(whole, simulate_mixture_batch(ps, mixes, ic=ics, nz=60), strict=True):
         assert a.trajectory.n_steps == b.trajectory.n_steps
         assert np.max(np.abs(a.phi - b.phi)) <= 1e-14
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 5])
+def test_temporal_order_of_the_ndf(order):
+    """Fixed steps of the NDF of each order (:mod:`granmix.solvers.mixture_bdf`) on the
+    ternary case of the test above, from t_D = 0.02 (past the start's initial layer, where
+    fixed steps are preasymptotic) over 0.05 t_D, the first ``order`` states from fine RODAS4
+    steps: the error against a 5120-step RODAS4 reference falls by 2^order per halving of h
+    (the slope of log error over n = 20, 40, 80 steps)."""
+    from granmix.runs.mixture import _prepare
+    from granmix.solvers.mixture_compiled import fixed_order_ndf, fixed_step_solution
+
+    z = (np.arange(40) + 0.5) / 40
+    c = np.cos(np.pi * z)
+    ic = np.array([0.3 + 0.1 * c, 0.3 - 0.05 * c, 0.4 - 0.05 * c])
+    case = _prepare(Parameters(), TERNARY, ic, 40, "EXTRAP", None, None, None, None)
+    start = fixed_step_solution(case.model, case.phi0, 0.02 / 2560, 2560)
+    t = 0.05
+    ref = fixed_step_solution(case.model, start, t / 5120, 5120)
+    errs = []
+    for n in (20, 40, 80):
+        h = t / n
+        hist = [start] + [fixed_step_solution(case.model, start, h / 16, 16 * q)
+                          for q in range(1, order + 1)]  # fmt: skip
+        got = fixed_order_ndf(case.model, np.array(hist), h, n - order)
+        errs.append(np.max(np.abs(got - ref)))
+    slope = np.log2(errs[0] / errs[-1]) / 2
+    assert abs(slope - order) < 0.3, (slope, errs)
+
+
+def _with_scheme(monkeypatch, code):
+    import granmix.solvers.mixture_compiled as mc
+
+    monkeypatch.setattr(mc, "DEFAULT_SCHEME", code)
+
+
+def test_ndf_runs_conserve_and_agree_with_rodas4(monkeypatch):
+    """The NDF on the batch cases: each species' mass and the sum to round-off, and S_inf and
+    tau_m those of RODAS4 to the tolerance's accuracy (rtol 1e-6)."""
+    import granmix.solvers.mixture_compiled as mc
+
+    ps, mixes, ics = _cases()
+    _with_scheme(monkeypatch, mc.RODAS4)
+    ref = simulate_mixture_batch(ps, mixes, ic=ics, nz=120)
+    _with_scheme(monkeypatch, mc.NDF)
+    runs = simulate_mixture_batch(ps, mixes, ic=ics, nz=120)
+    for run, r4 in zip(runs, ref, strict=True):
+        assert run.status == "steady"
+        assert np.max(np.abs(run.mass - run.mixture.K[None, :])) < 1e-12
+        assert np.max(np.abs(run.phi.sum(axis=1) - 1.0)) < 1e-12
+        assert run.S_inf == pytest.approx(r4.S_inf, abs=1e-7)
+        assert run.tau_m == pytest.approx(r4.tau_m, rel=1e-4, nan_ok=True)
+        assert np.isnan(run.tau_m) == np.isnan(r4.tau_m)
+        # the NDF keeps its Jacobian over many steps
+        assert run.trajectory.n_jac < run.trajectory.n_steps / 5
+
+
+def test_ndf_single_run_is_the_batch_run_and_stops_on_t_end():
+    """The NDF (the default scheme) on four species: one run equals its batch case to
+    round-off, and it stops on t_end."""
+    import granmix.solvers.mixture_compiled as mc
+
+    mix = Mixture([50e-6, 70e-6, 100e-6, 143e-6], [0.2, 0.3, 0.3, 0.2])
+    assert mc._scheme(None) == mc.DEFAULT_SCHEME == mc.NDF
+    with pytest.raises(ValueError, match="scheme"):
+        mc._scheme(7)
+    one = simulate_mixture(Parameters(), mix, ic="unstable", nz=80)
+    (run,) = simulate_mixture_batch(Parameters(), mix, ic="unstable", nz=80)
+    assert one.status == run.status == "steady"
+    assert run.trajectory.n_steps == one.trajectory.n_steps
+    assert np.max(np.abs(run.phi - one.phi)) <= 1e-14
+    assert np.max(np.abs(run.mass - mix.K[None, :])) < 1e-12
+    end = simulate_mixture(Parameters(), mix, nz=80, t_end=2.0)
+    assert end.status == "t_end" and end.t[-1] == pytest.approx(2.0, rel=1e-12)

@@ -1,23 +1,30 @@
-r"""The compiled N-species engine: linearly implicit Rosenbrock methods with the analytic
-block-tridiagonal Jacobian, the face kernels, the block solve and the whole time loop in numba.
+r"""The compiled N-species engine: linearly implicit Rosenbrock methods and a variable-order
+BDF with the analytic block-tridiagonal Jacobian, the face kernels, the block solve and the
+whole time loop in numba.
 
-Two schemes, one block factorisation of M = I - gamma h J per step each:
+Three schemes (:data:`ROS2`, :data:`RODAS4` and the default :data:`NDF`,
+:data:`DEFAULT_SCHEME`):
 
-- RODAS4 (the default; Hairer & Wanner 1996, *Solving ODEs II*, Sect. IV.7, their published
+- RODAS4 (Hairer & Wanner 1996, *Solving ODEs II*, Sect. IV.7, their published
   coefficients): six stages, order 4 with an embedded order-3 solution, stiffly accurate and
   L-stable; M k_i = gamma h f(y + sum_j a_ij k_j) + gamma sum_j c_ij k_j, y_new = y + sum_j m_j
-  k_j, the last stage k_6 the error estimate.
-- ROS2 (``order4=False``): the Rosenbrock 2(3) pair of Shampine & Reichelt (1997, SIAM J. Sci.
+  k_j, the last stage k_6 the error estimate; one Jacobian and one block factorisation of
+  M = I - gamma h J a step.
+- ROS2: the Rosenbrock 2(3) pair of Shampine & Reichelt (1997, SIAM J. Sci.
   Comput. 18, 1; MATLAB's ode23s), gamma = 1/(2 + sqrt(2)): M k_1 = f(y),
   k_2 = M^-1 (f(y + h k_1/2) - k_1) + k_1, y_new = y + h k_2, second order, with a third stage
   at y_new for the error estimate (the engine before RODAS4; about 3x its steps).
+- NDF: the numerical differentiation formulas of orders 1 to 5 with modified Newton, the
+  Jacobian and factorisation kept over many steps (:mod:`.mixture_bdf`): about two rhs calls
+  and two block solves a step; ~1.5x RODAS4's steps, but far cheaper ones for many species.
 
-The measured orders (fixed steps on a smooth start) are 4 and 2
+The measured orders (fixed steps on a smooth start) are 4 and 2, and 1 to 5 for the NDF
 (``tests/verification/test_mixture_batch.py``). Every rhs is a difference of face fluxes that
 vanish on the walls, so every column sum of J over cells vanishes and each k conserves each
 species' mass: the update keeps the masses to round-off. M is block tridiagonal with
-(N - 1) x (N - 1) blocks, factorised by block Thomas with an LU (partial pivoting) of each pivot
-block. The step loop, the S record and the saved states are all inside one compiled call per
+(N - 1) x (N - 1) blocks, factorised by block Thomas with the inverse of each pivot block (from
+an LU with partial pivoting; by Cramer's rule for 2 x 2 blocks), so that a solve is matrix-vector
+products only. The step loop, the S record and the saved states are all inside one compiled call per
 run (:func:`integrate_mixture_compiled`) or per batch of runs (:func:`integrate_mixture_batch`);
 the states are kept on a bounded buffer (about 2 ``n_out`` rows, thinned to ``n_out``).
 
@@ -45,7 +52,8 @@ from ..mixture_closures import FastMixture, large_weights
 from ..mixture_model import MixtureModel
 from .base import Array, Solver
 from .mixture import MixtureTrajectory, Observe, _thin
-from .mixture_kernels import _ev, _factor, _fp_mode, _kernel, _observe, _solve
+from .mixture_bdf import _fixed_ndf, _integrate_bdf
+from .mixture_kernels import _ev, _factor, _fp_mode, _keep, _kernel, _observe, _record, _solve
 from .mixture_kernels import _work_nb as _work
 
 __all__ = [
@@ -54,6 +62,7 @@ __all__ = [
     "integrate_mixture_batch",
     "rhs_and_jacobian",
     "fixed_step_solution",
+    "fixed_order_ndf",
 ]
 
 _D = 1.0 / (2.0 + math.sqrt(2.0))
@@ -74,8 +83,15 @@ _POLL = 0.05
 #: O(N^3) sums are as fast (measured: N = 3 about 20 % faster direct, N = 10 about 20 % slower)
 _INTERP_MIN = 6
 
-#: the scheme when none is named: RODAS4 (True) or ROS2 (False)
-DEFAULT_ORDER4 = True
+#: the schemes (codes of the compiled loops): ROS2, RODAS4 and the variable-order NDF
+#: (:mod:`.mixture_bdf`)
+ROS2, RODAS4, NDF = 0, 1, 2
+
+#: the scheme when none is named (measured at nz = 250, ``benchmarks/bench_mixtures.py``: the
+#: NDF takes ~1.5x RODAS4's steps but cheaper ones, the ternary study ~1.6x and the ten-bin run
+#: ~2.2x faster than with RODAS4, whose (N-1)^3 Jacobian and factorisation every step dominate
+#: for many species)
+DEFAULT_SCHEME = NDF
 
 #: RODAS4 (Hairer & Wanner 1996, Sect. IV.7, their published coefficients) in the form
 #: M k_i = gamma h f(y + sum a_ij k_j) + gamma sum c_ij k_j, y_new = y + sum m_j k_j
@@ -117,7 +133,7 @@ def _ros2(h, y, f0, mod, lo, di, up, fac, work, ks, ym, fs, y_new, f_new, jac_ne
         return False, 0
     k1, k2, k3 = ks[0], ks[1], ks[2]
     f1, r = fs[0], fs[1]
-    _solve(lu, piv, x, pl, lo, gh, f0, k1, zc)
+    _solve(lu, pl, x, f0, k1, zc)
     for i in range(m):
         for c in range(nz):
             ym[i, c] = y[i, c] + 0.5 * h * k1[i, c]
@@ -125,7 +141,7 @@ def _ros2(h, y, f0, mod, lo, di, up, fac, work, ks, ym, fs, y_new, f_new, jac_ne
     for i in range(m):
         for c in range(nz):
             r[i, c] = f1[i, c] - k1[i, c]
-    _solve(lu, piv, x, pl, lo, gh, r, k2, zc)
+    _solve(lu, pl, x, r, k2, zc)
     for i in range(m):
         for c in range(nz):
             k2[i, c] += k1[i, c]
@@ -134,7 +150,7 @@ def _ros2(h, y, f0, mod, lo, di, up, fac, work, ks, ym, fs, y_new, f_new, jac_ne
     for i in range(m):
         for c in range(nz):
             r[i, c] = f_new[i, c] - _E32 * (k2[i, c] - f1[i, c]) - 2.0 * (k1[i, c] - f0[i, c])
-    _solve(lu, piv, x, pl, lo, gh, r, k3, zc)
+    _solve(lu, pl, x, r, k3, zc)
     for i in range(m):
         for c in range(nz):
             k3[i, c] = (h / 6.0) * (k1[i, c] - 2.0 * k2[i, c] + k3[i, c])
@@ -177,7 +193,7 @@ def _rodas4(h, y, f0, mod, lo, di, up, fac, work, ks, ym, fs, y_new, f_new, jac_
             for i in range(m):
                 for c in range(nz):
                     r[i, c] += g * ks[j, i, c]
-        _solve(lu, piv, x, pl, lo, gh, r, ks[s], zc)
+        _solve(lu, pl, x, r, ks[s], zc)
     for i in range(m):
         for c in range(nz):
             y_new[i, c] = y[i, c]
@@ -283,23 +299,8 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
         f0, f_new = f_new, f0
         jac, jac_new = jac_new, jac
         s, ds = _observe(y, f0, K, sigma)
-        if n_steps >= cap:
-            grown = np.empty((2 * cap, 3))
-            grown[:cap] = steps
-            steps = grown
-            cap *= 2
-        steps[n_steps, 0], steps[n_steps, 1], steps[n_steps, 2] = t, s, ds
-        if n_steps % stride == 0:
-            if count == nbuf:  # drop every other row: the kept steps are multiples of 2 stride
-                for q in range(nbuf // 2):
-                    states[q] = states[2 * q]
-                    idx[q] = idx[2 * q]
-                count = nbuf // 2
-                stride *= 2
-            if n_steps % stride == 0:
-                states[count] = y
-                idx[count] = n_steps
-                count += 1
+        steps, cap = _record(steps, cap, n_steps, t, s, ds)
+        count, stride = _keep(states, idx, count, stride, nbuf, n_steps, y)
         if to_steady and secant < steady_tol:
             code = 0
             break
@@ -345,10 +346,12 @@ def _fixed(y0, mod, h, n_steps, order4):
 def _integrate_many(y0, d, F, alpha, G, H, HW, W, has_h, interp, order, pairs, span_inv, dlo,  # noqa: PLR0913
                     dsh, Dz, beta, s_scale, d_ref, dz,
                     K, fast, t_bound, to_steady, rtol, atol, steady_tol, max_steps, n_keep,
-                    order4, ctl):  # fmt: skip
-    """:func:`_integrate` for every case of a batch (leading axis of the per-case arrays), one
-    after another in one compiled call; cancelled (``ctl``), it returns the cases it finished
-    and the one it stopped in (:data:`_DONE` counts the finished ones)."""
+                    scheme, ctl):  # fmt: skip
+    """:func:`_integrate` (``scheme`` :data:`ROS2` or :data:`RODAS4`) or
+    :func:`~.mixture_bdf._integrate_bdf` (:data:`NDF`) for every case of a batch (leading axis
+    of the per-case arrays), one after another in one compiled call; cancelled (``ctl``), it
+    returns the cases it finished and the one it stopped in (:data:`_DONE` counts the finished
+    ones)."""
     out = List()
     for b in range(y0.shape[0]):
         if ctl[0] != 0.0:
@@ -356,8 +359,12 @@ def _integrate_many(y0, d, F, alpha, G, H, HW, W, has_h, interp, order, pairs, s
         mod = (d[b], F[b], alpha[b], G[b], H[b], HW[b], W[b], has_h[b], interp[b], order[b],
                pairs[b], span_inv[b], dlo[b], dsh[b], Dz[b], beta[b], s_scale[b], d_ref[b],
                dz)  # fmt: skip
-        res = _integrate(y0[b], mod, K[b], fast[b], t_bound[b], to_steady, rtol, atol,
-                         steady_tol, max_steps, n_keep, order4, ctl)  # fmt: skip
+        if scheme == 2:
+            res = _integrate_bdf(y0[b], mod, K[b], fast[b], t_bound[b], to_steady, rtol, atol,
+                                 steady_tol, max_steps, n_keep, ctl)  # fmt: skip
+        else:
+            res = _integrate(y0[b], mod, K[b], fast[b], t_bound[b], to_steady, rtol, atol,
+                             steady_tol, max_steps, n_keep, scheme == 1, ctl)  # fmt: skip
         out.append(res)
         if res[0] != 6:
             ctl[2] += 1.0
@@ -365,6 +372,14 @@ def _integrate_many(y0, d, F, alpha, G, H, HW, W, has_h, interp, order, pairs, s
 
 
 _R = TypeVar("_R")
+
+
+def _scheme(scheme: int | None) -> int:
+    """The scheme code: ``scheme``, or :data:`DEFAULT_SCHEME` when None."""
+    code = DEFAULT_SCHEME if scheme is None else scheme
+    if code not in (ROS2, RODAS4, NDF):
+        raise ValueError(f"scheme must be ROS2 (0), RODAS4 (1) or NDF (2), got {scheme!r}")
+    return code
 
 
 def _control() -> Array:
@@ -541,13 +556,14 @@ def integrate_mixture_batch(
     phi0s: Sequence[Array],
     solver: Solver,
     t_end: Sequence[float] | None = None,
-    order4: bool | None = None,
+    scheme: int | None = None,
 ) -> list[MixtureTrajectory]:
     """Integrate each ``models[b]`` from ``phi0s[b]`` (N, nz) to ``t_end[b]`` (t_D) or
-    to steady state with RODAS4 (or ROS2, ``order4=False``), the cases in one compiled call per
-    worker thread (one after another). Every model must have the same number of species and
-    cells. The wall time of each trajectory is the
-    batch's, shared out in proportion to its steps."""
+    to steady state with ``scheme`` (:data:`ROS2`, :data:`RODAS4` or :data:`NDF`; None:
+    :data:`DEFAULT_SCHEME`), the cases in one
+    compiled call per worker thread (one after another). Every model must have the same
+    number of species and cells. The wall time of each trajectory is the batch's, shared out
+    in proportion to its steps."""
     if not models:
         return []
     start = time.perf_counter()
@@ -567,7 +583,7 @@ def integrate_mixture_batch(
     per_case: list[Array] = [y0, *(stack[f] for f in _FIELDS)]
     dz = float(models[0].grid.dz)
     opts = (t_end is None, solver.rtol, solver.atol, solver.steady_tol, solver.max_steps)
-    order = DEFAULT_ORDER4 if order4 is None else bool(order4)
+    code = _scheme(scheme)
     # the kernels release the GIL: the cases, dealt out in turn, run on numba's thread count,
     # each thread in chunks whose raw state buffers stay within _CHUNK_BYTES together
     threads = max(1, min(nb.get_num_threads(), len(models)))
@@ -586,7 +602,7 @@ def integrate_mixture_batch(
             sel = mine[lo : lo + chunk]
             sub = [np.ascontiguousarray(a[sel]) for a in per_case]
             rest = [np.ascontiguousarray(a[sel]) for a in (k, fast, t_bound)]
-            call = (*sub, dz, *rest, *opts, solver.n_out, order, ctls[g])
+            call = (*sub, dz, *rest, *opts, solver.n_out, code, ctls[g])
             got.extend(_trajectory(models[b], out, solver, 0.0)
                        # cancelled, the call returns fewer cases (and the caller re-raises)
                        for b, out in zip(sel, _integrate_many(*call), strict=False))  # fmt: skip
@@ -610,13 +626,13 @@ def integrate_mixture_compiled(
     solver: Solver,
     observe: Observe | None = None,
     t_end: float | None = None,
-    order4: bool | None = None,
+    scheme: int | None = None,
 ) -> MixtureTrajectory:
-    """Integrate from ``phi0`` (N, nz) to ``t_end`` (t_D) or to steady state with RODAS4 (or
-    ROS2), the whole loop in one compiled call (in a worker thread: a Ctrl-C or SIGTERM stops it
-    within a step). S and dS/dt_D are the :mod:`granmix.mixture_diagnostics`
-    formulas, computed in the loop (``observe`` is accepted for the scipy loop's signature and
-    not called)."""
+    """Integrate from ``phi0`` (N, nz) to ``t_end`` (t_D) or to steady state with ``scheme``
+    (as :func:`integrate_mixture_batch`), the whole loop in one compiled call (in a worker
+    thread: a Ctrl-C or SIGTERM stops it within a step). S and dS/dt_D are the
+    :mod:`granmix.mixture_diagnostics` formulas, computed in the loop (``observe`` is accepted
+    for the scipy loop's signature and not called)."""
     start = time.perf_counter()
     kern = _bound(model, phi0)
     args = (
@@ -627,9 +643,13 @@ def integrate_mixture_compiled(
         solver.t_max_diff if t_end is None else float(t_end),
     )
     opts = (t_end is None, solver.rtol, solver.atol, solver.steady_tol, solver.max_steps)
-    call = (*args, *opts, solver.n_out, DEFAULT_ORDER4 if order4 is None else bool(order4))
     ctl = _control()
-    (out,) = _cancellable([partial(_integrate, *call, ctl)], [ctl])
+    code = _scheme(scheme)
+    if code == NDF:
+        task = partial(_integrate_bdf, *args, *opts, solver.n_out, ctl)
+    else:
+        task = partial(_integrate, *args, *opts, solver.n_out, code == RODAS4, ctl)
+    (out,) = _cancellable([task], [ctl])
     return _trajectory(model, out, solver, time.perf_counter() - start)
 
 
@@ -641,3 +661,16 @@ def fixed_step_solution(
     kern = _bound(model, phi0)
     y0 = np.ascontiguousarray(phi0[:-1], dtype=float)
     return model.full(_fixed(y0, kern.args, float(h), int(n_steps), bool(order4)))
+
+
+def fixed_order_ndf(model: MixtureModel, history: Array, h: float, n_steps: int) -> Array:
+    """The state (N, nz) after ``n_steps`` NDF steps of size ``h`` (t_D) and order
+    k = len(history) - 1, from the states ``history`` (k + 1, N, nz) at t = 0, h, ..., k h,
+    without step or order control (:func:`~.mixture_bdf._fixed_ndf`): for measuring the
+    temporal order."""
+    hist = np.ascontiguousarray(np.asarray(history, dtype=float)[:, :-1])
+    kern = _bound(model, np.asarray(history[0], dtype=float))
+    order = hist.shape[0] - 1
+    if not 1 <= order <= 5:
+        raise ValueError(f"history must hold 2 to 6 states (orders 1 to 5), got {hist.shape[0]}")
+    return model.full(_fixed_ndf(hist, kern.args, float(h), int(n_steps), order))

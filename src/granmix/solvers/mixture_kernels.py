@@ -279,14 +279,17 @@ def _kernel(y, mod, want_jac):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _factor_n(lower, diag, upper, gh, lu, piv, x):
-    """Block Thomas for M = I - gh J, in place: the LU factors (partial pivoting) of the pivots
-    M'_c = I - gh D_c + gh L_c X_{c-1} in ``lu``/``piv`` and X_c = M'_c^-1 (-gh U_c) in ``x``
-    (explicit loops: BLAS calls on blocks this small cost more than the arithmetic). False if a
-    pivot block is singular or not finite."""
+def _factor_n(lower, diag, upper, gh, inv, piv, x, pl):
+    """Block Thomas for M = I - gh J, in place, in the explicit-inverse form: with the pivots
+    M'_c = I - gh D_c + gh L_c X_{c-1} (L_c = -gh ``lower``_c), ``inv[c]`` = M'_c^-1 (from an
+    LU with partial pivoting, ``piv`` its row swaps), ``pl[c]`` = M'_c^-1 gh L_c and ``x[c]`` =
+    X_c = M'_c^-1 (-gh U_c). :func:`_solve_n` is then two matrix-vector products a cell on
+    the way down and one on the way up, with no divisions or triangular recurrences (explicit
+    loops: BLAS calls on blocks this small cost more than the arithmetic). False if a pivot
+    block is singular or not finite."""
     nz, m, _ = diag.shape
     for c in range(nz):
-        w = lu[c]
+        w = x[c]  # the pivot block's LU, in X_c's slot until X_c is formed
         for i in range(m):
             for k in range(m):
                 v = -gh * diag[c, i, k]
@@ -297,9 +300,8 @@ def _factor_n(lower, diag, upper, gh, lu, piv, x):
             for i in range(m):
                 for j in range(m):
                     lij = gh * lower[c, i, j]
-                    if lij != 0.0:
-                        for k in range(m):
-                            w[i, k] += lij * x[c - 1, j, k]
+                    for k in range(m):
+                        w[i, k] += lij * x[c - 1, j, k]
         for col in range(m):  # LU with partial pivoting
             p = col
             big = abs(w[col, col])
@@ -316,64 +318,68 @@ def _factor_n(lower, diag, upper, gh, lu, piv, x):
             for r in range(col + 1, m):
                 fac = w[r, col] * dinv
                 w[r, col] = fac
-                if fac != 0.0:
-                    for k in range(col + 1, m):
-                        w[r, k] -= fac * w[col, k]
-        if c < nz - 1:
-            xc = x[c]
+                for k in range(col + 1, m):
+                    w[r, k] -= fac * w[col, k]
+        e = inv[c]  # M'_c^-1 = U^-1 L^-1 P, all columns at once (rows contiguous)
+        for i in range(m):
+            for k in range(m):
+                e[i, k] = 1.0 if i == k else 0.0
+        for col in range(m):
+            p = piv[c, col]
+            if p != col:
+                for k in range(m):
+                    e[col, k], e[p, k] = e[p, k], e[col, k]
+        for i in range(1, m):
+            for j in range(i):
+                lij = w[i, j]
+                for k in range(m):
+                    e[i, k] -= lij * e[j, k]
+        for i in range(m - 1, -1, -1):
+            for j in range(i + 1, m):
+                uij = w[i, j]
+                for k in range(m):
+                    e[i, k] -= uij * e[j, k]
+            dinv = 1.0 / w[i, i]
+            for k in range(m):
+                e[i, k] *= dinv
+        q = pl[c]
+        for i in range(m):
+            for k in range(m):
+                q[i, k] = 0.0
+        if c > 0:
             for i in range(m):
-                for k in range(m):
-                    xc[i, k] = -gh * upper[c, i, k]
-            for col in range(m):  # X_c by LU solves, all columns at once (rows contiguous)
-                p = piv[c, col]
-                if p != col:
+                for j in range(m):
+                    eij = e[i, j] * gh
                     for k in range(m):
-                        xc[col, k], xc[p, k] = xc[p, k], xc[col, k]
-            for i in range(1, m):
-                for j in range(i):
-                    lij = w[i, j]
-                    if lij != 0.0:
-                        for k in range(m):
-                            xc[i, k] -= lij * xc[j, k]
-            for i in range(m - 1, -1, -1):
-                for j in range(i + 1, m):
-                    uij = w[i, j]
-                    if uij != 0.0:
-                        for k in range(m):
-                            xc[i, k] -= uij * xc[j, k]
-                dinv = 1.0 / w[i, i]
-                for k in range(m):
-                    xc[i, k] *= dinv
+                        q[i, k] += eij * lower[c, j, k]
+        xc = x[c]
+        for i in range(m):
+            for k in range(m):
+                xc[i, k] = 0.0
+        if c < nz - 1:
+            for i in range(m):
+                for j in range(m):
+                    eij = -gh * e[i, j]
+                    for k in range(m):
+                        xc[i, k] += eij * upper[c, j, k]
     return True
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _solve_n(lu, piv, x, lower, gh, r, out, zc):
-    """out (N-1, nz) = M^-1 r with the factors of :func:`_factor_n` (``zc`` (nz, N-1): work)."""
+def _solve_n(inv, pl, x, r, out, zc):
+    """out (N-1, nz) = M^-1 r with the factors of :func:`_factor_n` (``zc`` (nz, N-1): work):
+    z_c = inv_c r_c + pl_c z_{c-1} down, out_c = z_c - X_c out_{c+1} up."""
     m, nz = r.shape
     for c in range(nz):
         z = zc[c]
         for i in range(m):
-            v = r[i, c]
-            if c > 0:  # r_c - L_c z_{c-1}
+            acc = 0.0
+            for j in range(m):
+                acc += inv[c, i, j] * r[j, c]
+            if c > 0:
                 for j in range(m):
-                    v += gh * lower[c, i, j] * zc[c - 1, j]
-            z[i] = v
-        w = lu[c]
-        for col in range(m):
-            p = piv[c, col]
-            if p != col:
-                z[col], z[p] = z[p], z[col]
-        for i in range(1, m):
-            acc = z[i]
-            for j in range(i):
-                acc -= w[i, j] * z[j]
+                    acc += pl[c, i, j] * zc[c - 1, j]
             z[i] = acc
-        for i in range(m - 1, -1, -1):
-            acc = z[i]
-            for j in range(i + 1, m):
-                acc -= w[i, j] * z[j]
-            z[i] = acc / w[i, i]
     for i in range(m):
         out[i, nz - 1] = zc[nz - 1, i]
     for c in range(nz - 2, -1, -1):
@@ -453,21 +459,22 @@ def _solve2(inv, pl, x, r, out, zc):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _factor(lower, diag, upper, gh, lu, piv, x, pl):
-    """Block Thomas for M = I - gh J (:func:`_factor_n`; :func:`_factor2` for three species,
-    which keeps M'_c^-1 in ``lu`` and M'_c^-1 gh L_c in ``pl`` and leaves ``piv`` alone)."""
+    """Block Thomas for M = I - gh J in the explicit-inverse form (M'_c^-1 in ``lu``,
+    M'_c^-1 gh L_c in ``pl``, X_c in ``x``; ``piv``: work): :func:`_factor_n`, or
+    :func:`_factor2` for three species."""
     if diag.shape[1] == 2:
         return _factor2(lower, diag, upper, gh, lu, pl, x)
-    return _factor_n(lower, diag, upper, gh, lu, piv, x)
+    return _factor_n(lower, diag, upper, gh, lu, piv, x, pl)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _solve(lu, piv, x, pl, lower, gh, r, out, zc):
+def _solve(lu, pl, x, r, out, zc):
     """out = M^-1 r with the factors of :func:`_factor` (:func:`_solve_n`; :func:`_solve2`
     for three species)."""
     if r.shape[0] == 2:
         _solve2(lu, pl, x, r, out, zc)
     else:
-        _solve_n(lu, piv, x, lower, gh, r, out, zc)
+        _solve_n(lu, pl, x, r, out, zc)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -498,3 +505,35 @@ def _ev(y, mod, want_jac, rhs, lower, diag, upper, work):
     Dz, beta, s_scale, d_ref, dz = mod[14:]
     _eval(y, d, F, alpha, G, H, HW, W, has_h, interp, order, pairs, span_inv, dlo, dsh, Dz, beta,
           s_scale, d_ref, dz, want_jac, rhs, lower, diag, upper, work)  # fmt: skip
+
+
+@nb.njit(cache=True, nogil=True)
+def _record(steps, cap, n_steps, t, s, ds):
+    """Write (t, S, dS/dt_D) as row ``n_steps`` of the step record, doubling it when full;
+    returns (steps, cap)."""
+    if n_steps >= cap:
+        grown = np.empty((2 * cap, 3))
+        grown[:cap] = steps
+        steps = grown
+        cap *= 2
+    steps[n_steps, 0], steps[n_steps, 1], steps[n_steps, 2] = t, s, ds
+    return steps, cap
+
+
+@nb.njit(cache=True, nogil=True)
+def _keep(states, idx, count, stride, nbuf, n_steps, y):
+    """Keep y as a saved state on every ``stride``-th step, in a buffer of ``nbuf`` rows: when it
+    fills, every other row is dropped (the kept steps are multiples of 2 stride) and the stride
+    doubles. Returns (count, stride)."""
+    if n_steps % stride == 0:
+        if count == nbuf:
+            for q in range(nbuf // 2):
+                states[q] = states[2 * q]
+                idx[q] = idx[2 * q]
+            count = nbuf // 2
+            stride *= 2
+        if n_steps % stride == 0:
+            states[count] = y
+            idx[count] = n_steps
+            count += 1
+    return count, stride

@@ -1,0 +1,379 @@
+r"""The N-species engine's variable-order BDF scheme: the numerical differentiation formulas
+(NDF) of orders 1 to 5 with a quasi-constant step and a modified Newton iteration that keeps
+its Jacobian and block factorisation over many steps, in numba.
+
+The method is scipy's ``BDF`` (:class:`scipy.integrate.BDF`: Shampine & Reichelt 1997, SIAM
+J. Sci. Comput. 18, 1, the NDF of their Sect. 2.3 with the kappa of their Table 1; the
+backward-difference array D and its rescaling on a step change of their Sect. 2.1) on the
+engine's block-tridiagonal Jacobian: order k, step h, predictor y_p = sum_{j<=k} D_j,
+psi = sum_{j=1}^k gamma_j D_j / alpha_k and the corrector c f(y) - psi - (y - y_p) = 0,
+c = h / alpha_k, solved by Newton with M = I - c J factorised by :func:`._factor`. J is
+evaluated again only when the iteration fails to converge (at most 4 iterations, converged
+when the rate-extrapolated correction is under ``newton_tol`` in the error norm); M is
+factorised again when h or k changes (every k + 1 equal steps at the soonest). The local error
+is error_const_k ``|y - y_p|``; the next step and order from the errors of orders k - 1, k,
+k + 1 (Shampine & Reichelt's Sect. 2.3).
+
+Per step this costs about two rhs calls and two block solves, against RODAS4's five rhs, one
+Jacobian, one factorisation and six solves (:mod:`.mixture_compiled`): a large-N gain where the
+Jacobian and its blocks dominate. Every update is a combination of rhs values passed through
+M^-1 and of differences of states, so each species' mass is kept to round-off as with RODAS4.
+Loop bookkeeping (the S record, the saved states, the control slots) as in
+:func:`.mixture_compiled._integrate`.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .mixture_kernels import _ev, _factor, _fp_mode, _keep, _observe, _record, _solve
+from .mixture_kernels import _work_nb as _work
+
+__all__: list[str] = []
+
+#: the highest order; Newton iterations per attempt
+_MAX_ORDER, _NEWTON_MAXITER = 5, 4
+#: bounds of one step-size change
+_MIN_FACTOR, _MAX_FACTOR = 0.2, 10.0
+#: Shampine & Reichelt's (1997) Table 1 kappa of the NDF, orders 0 to 5
+_KAPPA = np.array([0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0])
+_GAMMA = np.concatenate(([0.0], np.cumsum(1.0 / np.arange(1, _MAX_ORDER + 1))))
+_ALPHA = (1.0 - _KAPPA) * _GAMMA
+_ERROR_CONST = _KAPPA * _GAMMA + 1.0 / np.arange(1, _MAX_ORDER + 2)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _r_matrix(mat, order, factor):
+    """Shampine & Reichelt's (1997, Sect. 2.1) R of a step change by ``factor``, (order + 1)^2:
+    R_0j = 1, R_ij = prod_{l<=i} (l - 1 - factor j) / l (R_i0 = 0 for i > 0)."""
+    for j in range(order + 1):
+        mat[0, j] = 1.0
+    for i in range(1, order + 1):
+        mat[i, 0] = 0.0
+        for j in range(1, order + 1):
+            mat[i, j] = mat[i - 1, j] * (i - 1 - factor * j) / i
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _change_d(D, order, factor, ru, rm, um, new):
+    """Rescale the differences D[1..order] for a step h -> factor h (Shampine & Reichelt
+    1997, Sect. 2.1: D <- (R U)^T D, U the R of factor 1). D[0] (the state) is left as it is:
+    (R U)[:, 0] is e_0 and the rows j >= 1 of (R U)^T weigh D[0] by alternating binomial sums,
+    zero in exact arithmetic, so it is left out exactly and the differences keep zero mass.
+    ``new``: work (order + 1, N-1, nz)."""
+    _r_matrix(rm, order, factor)
+    _r_matrix(um, order, 1.0)
+    for i in range(order + 1):
+        for j in range(order + 1):
+            acc = 0.0
+            for q in range(order + 1):
+                acc += rm[i, q] * um[q, j]
+            ru[i, j] = acc
+    m, nz = D.shape[1], D.shape[2]
+    for k in range(1, order + 1):
+        for i in range(m):
+            for c in range(nz):
+                new[k, i, c] = 0.0
+        for j in range(1, order + 1):
+            w = ru[j, k]
+            for i in range(m):
+                for c in range(nz):
+                    new[k, i, c] += w * D[j, i, c]
+    for k in range(1, order + 1):
+        for i in range(m):
+            for c in range(nz):
+                D[k, i, c] = new[k, i, c]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _norm(x, scale):
+    """The RMS norm of x / scale over every value."""
+    m, nz = x.shape
+    acc = 0.0
+    for i in range(m):
+        for c in range(nz):
+            v = x[i, c] / scale[i, c]
+            acc += v * v
+    return np.sqrt(acc / (m * nz))
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _predict(D, order, a_k, rtol, atol, y_pred, psi, scale):
+    """The predictor y_p = sum_{j<=k} D_j, psi = sum_{j=1}^k gamma_j D_j / alpha_k and the
+    error scale atol + rtol ``|y_p|``."""
+    m, nz = y_pred.shape
+    for i in range(m):
+        for c in range(nz):
+            acc = 0.0
+            ps = 0.0
+            for j in range(order + 1):
+                acc += D[j, i, c]
+            for j in range(1, order + 1):
+                ps += _GAMMA[j] * D[j, i, c]
+            y_pred[i, c] = acc
+            psi[i, c] = ps / a_k
+            scale[i, c] = atol + rtol * abs(acc)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _newton(mod, y_pred, psi, cc, scale, tol, maxiter, fac, jac, work, y, d, f, r, dy):
+    """Modified Newton on c f(y) - psi - d = 0, d = y - y_p, from y = y_p with the factors
+    ``fac`` of M (scipy's ``solve_bdf_system``): stops when the correction's norm, extrapolated
+    with the observed rate, is under ``tol``; gives up on a rate >= 1, a rate too slow to get
+    there in ``maxiter`` iterations, or a non-finite residual. Returns (converged, iterations,
+    rhs calls); y and d hold the iterate."""
+    lu, piv, x, pl, zc = fac
+    m, nz = y.shape
+    for i in range(m):
+        for c in range(nz):
+            y[i, c] = y_pred[i, c]
+            d[i, c] = 0.0
+    dy_old = -1.0
+    n_iter = 0
+    for k in range(maxiter):
+        n_iter = k + 1
+        _ev(y, mod, False, f, jac[0], jac[1], jac[2], work)
+        fin = True
+        for i in range(m):
+            for c in range(nz):
+                v = cc * f[i, c] - psi[i, c] - d[i, c]
+                fin = fin and np.isfinite(v)
+                r[i, c] = v
+        if not fin:
+            return False, n_iter, n_iter
+        _solve(lu, pl, x, r, dy, zc)
+        dy_norm = _norm(dy, scale)
+        rate = dy_norm / dy_old if dy_old > 0.0 else -1.0
+        if rate >= 0.0 and (rate >= 1.0 or rate ** (maxiter - k) / (1.0 - rate) * dy_norm > tol):
+            return False, n_iter, n_iter
+        for i in range(m):
+            for c in range(nz):
+                y[i, c] += dy[i, c]
+                d[i, c] += dy[i, c]
+        if dy_norm == 0.0 or (rate >= 0.0 and rate / (1.0 - rate) * dy_norm < tol):
+            return True, n_iter, n_iter
+        dy_old = dy_norm
+    return False, n_iter, n_iter
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _advance(D, order, d):
+    """The differences of the accepted step: D^{j+1} y_n = D^j y_n - D^j y_{n-1}, with
+    d = D^{k+1} y_n (the corrector's y_n - y_p); D[0] becomes y_n."""
+    m, nz = d.shape
+    for i in range(m):
+        for c in range(nz):
+            D[order + 2, i, c] = d[i, c] - D[order + 1, i, c]
+            D[order + 1, i, c] = d[i, c]
+    for j in range(order, -1, -1):
+        for i in range(m):
+            for c in range(nz):
+                D[j, i, c] += D[j + 1, i, c]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max_steps,  # noqa: PLR0912, PLR0915
+                   n_keep, ctl):  # fmt: skip
+    """The whole NDF time loop of one case (module docstring). Arguments, control slots and
+    returns as :func:`.mixture_compiled._integrate`; n_jac counts Jacobian evaluations and
+    the factorisations are not returned."""
+    fp_saved = _fp_mode(-1)
+    m, nz = y0.shape
+    n = m + 1
+    sigma = 0.0
+    for i in range(n):
+        sigma += K[i] * (1.0 - K[i])
+    work = _work(m, n)
+    fac = (np.empty((nz, m, m)), np.empty((nz, m), dtype=np.int64), np.empty((nz, m, m)),
+           np.empty((nz, m, m)), np.empty((nz, m)))  # fmt: skip
+    lu, piv, x, pl = fac[:4]
+    jac = np.empty((3, nz, m, m))
+    D = np.zeros((_MAX_ORDER + 3, m, nz))
+    ru, rm, um = np.empty((3, _MAX_ORDER + 1, _MAX_ORDER + 1))
+    dnew = np.empty((_MAX_ORDER + 1, m, nz))
+    y = y0.copy()
+    y_pred, y_new = np.empty((m, nz)), np.empty((m, nz))
+    scale, psi, d = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
+    f, r, dy = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
+    newton_tol = max(10.0 * np.finfo(np.float64).eps / rtol, min(0.03, rtol**0.5))
+    cap = 1024
+    steps = np.empty((cap, 3))
+    nbuf = 2 * max(n_keep, 2)
+    states = np.empty((nbuf + 1, m, nz))
+    idx = np.empty(nbuf + 1, dtype=np.int64)
+    _ev(y, mod, True, f, jac[0], jac[1], jac[2], work)
+    s, ds = _observe(y, f, K, sigma)
+    steps[0, 0], steps[0, 1], steps[0, 2] = 0.0, s, ds
+    states[0] = y
+    idx[0] = 0
+    count, stride = 1, 1
+    t, h = 0.0, 1e-7 / fast
+    D[0] = y
+    for i in range(m):
+        for c in range(nz):
+            D[1, i, c] = h * f[i, c]
+    order, n_equal = 1, 0
+    have_lu = False
+    n_steps, n_rhs, n_jac = 0, 1, 1
+    code = 2
+    while True:
+        if ctl[0] != 0.0:
+            code = 6
+            break
+        if n_steps + 1 > max_steps:
+            code = 2
+            break
+        min_step = 10.0 * (np.nextafter(t, np.inf) - t)
+        if h < min_step:
+            _change_d(D, order, min_step / h, ru, rm, um, dnew)
+            h = min_step
+            n_equal = 0
+        current_jac = False
+        accepted = False
+        n_iter = 0
+        err = 0.0
+        t_new = t
+        while not accepted:
+            if ctl[0] != 0.0 or h < min_step:
+                break
+            t_new = t + h
+            if t_new > t_bound:
+                t_new = t_bound
+                _change_d(D, order, (t_new - t) / h, ru, rm, um, dnew)
+                n_equal = 0
+                have_lu = False
+            h = t_new - t
+            a_k = _ALPHA[order]
+            cc = h / a_k
+            _predict(D, order, a_k, rtol, atol, y_pred, psi, scale)
+            converged = False
+            while not converged:
+                if not have_lu:
+                    if not _factor(jac[0], jac[1], jac[2], cc, lu, piv, x, pl):
+                        break
+                    have_lu = True
+                converged, n_iter, n_ev = _newton(mod, y_pred, psi, cc, scale, newton_tol,
+                                                  _NEWTON_MAXITER, fac, jac, work, y_new, d, f,
+                                                  r, dy)  # fmt: skip
+                n_rhs += n_ev
+                if converged or current_jac:
+                    break
+                _ev(y_pred, mod, True, f, jac[0], jac[1], jac[2], work)
+                n_rhs += 1
+                n_jac += 1
+                have_lu = False
+                current_jac = True
+            if not converged:
+                h *= 0.5
+                _change_d(D, order, 0.5, ru, rm, um, dnew)
+                n_equal = 0
+                have_lu = False
+                continue
+            for i in range(m):
+                for c in range(nz):
+                    scale[i, c] = atol + rtol * abs(y_new[i, c])
+                    dy[i, c] = _ERROR_CONST[order] * d[i, c]
+            err = _norm(dy, scale)
+            if err > 1.0:
+                safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
+                factor = max(_MIN_FACTOR, safety * err ** (-1.0 / (order + 1)))
+                h *= factor
+                _change_d(D, order, factor, ru, rm, um, dnew)
+                n_equal = 0
+                continue  # the factorisation is kept (a stale M still converges)
+            accepted = True
+        if not accepted:
+            code = 6 if ctl[0] != 0.0 else 3
+            break
+        secant = 0.0
+        for i in range(m):
+            for c in range(nz):
+                secant = max(secant, abs(y_new[i, c] - y[i, c]))
+                # the corrector's own derivative, f(y_new) to the Newton tolerance
+                f[i, c] = (psi[i, c] + d[i, c]) / cc
+        secant = secant / h * fast
+        n_equal += 1
+        t = t_new
+        n_steps += 1
+        ctl[1] = t
+        y, y_new = y_new, y
+        _advance(D, order, d)
+        s, ds = _observe(y, f, K, sigma)
+        steps, cap = _record(steps, cap, n_steps, t, s, ds)
+        count, stride = _keep(states, idx, count, stride, nbuf, n_steps, y)
+        if np.isnan(secant):
+            code = 4
+            break
+        if to_steady and secant < steady_tol:
+            code = 0
+            break
+        if t >= t_bound * (1 - 1e-14):
+            code = 5 if to_steady else 1
+            break
+        if n_equal < order + 1:
+            continue
+        safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
+        e_m = np.inf
+        if order > 1:
+            for i in range(m):
+                for c in range(nz):
+                    dy[i, c] = _ERROR_CONST[order - 1] * D[order, i, c]
+            e_m = _norm(dy, scale)
+        e_p = np.inf
+        if order < _MAX_ORDER:
+            for i in range(m):
+                for c in range(nz):
+                    dy[i, c] = _ERROR_CONST[order + 1] * D[order + 2, i, c]
+            e_p = _norm(dy, scale)
+        best, delta = 0.0, 0
+        for q in range(3):
+            e = e_m if q == 0 else (err if q == 1 else e_p)
+            fq = e ** (-1.0 / (order + q)) if e > 0.0 else np.inf
+            if q == 0 or fq > best:
+                best, delta = fq, q - 1
+        order += delta
+        factor = min(_MAX_FACTOR, safety * best)
+        h *= factor
+        _change_d(D, order, factor, ru, rm, um, dnew)
+        n_equal = 0
+        have_lu = False
+    if idx[count - 1] != n_steps:
+        states[count] = y
+        idx[count] = n_steps
+        count += 1
+    out_steps = steps[: n_steps + 1].copy()
+    _fp_mode(fp_saved)
+    return code, n_steps, n_rhs, n_jac, t, out_steps, states[:count].copy(), idx[:count].copy()
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _fixed_ndf(history, mod, h, n_steps, order):
+    """``n_steps`` NDF steps of order ``order`` and size h from the states ``history``
+    (order + 1, N-1, nz) at t = 0, h, ..., order h, without step or order control and with
+    Newton iterated to round-off on the Jacobian of each step's predictor (for the order test).
+    Returns the last state."""
+    k, m, nz = history.shape
+    work = _work(m, m + 1)
+    fac = (np.empty((nz, m, m)), np.empty((nz, m), dtype=np.int64), np.empty((nz, m, m)),
+           np.empty((nz, m, m)), np.empty((nz, m)))  # fmt: skip
+    lu, piv, x, pl = fac[:4]
+    jac = np.empty((3, nz, m, m))
+    D = np.zeros((_MAX_ORDER + 3, m, nz))
+    tmp = history.copy()
+    D[0] = tmp[k - 1]
+    for j in range(1, k):  # after pass j, tmp[q] = nabla^j y_q (q >= j): D_j = nabla^j y_last
+        for q in range(k - 1, j - 1, -1):
+            tmp[q] = tmp[q] - tmp[q - 1]
+        D[j] = tmp[k - 1]
+    y_pred, y, d = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
+    psi, scale = np.empty((m, nz)), np.ones((m, nz))
+    f, r, dy = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
+    cc = h / _ALPHA[order]
+    for _ in range(n_steps):
+        _predict(D, order, _ALPHA[order], 0.0, 1.0, y_pred, psi, scale)
+        _ev(y_pred, mod, True, f, jac[0], jac[1], jac[2], work)
+        _factor(jac[0], jac[1], jac[2], cc, lu, piv, x, pl)
+        _newton(mod, y_pred, psi, cc, scale, 1e-14, 50, fac, jac, work, y, d, f, r, dy)
+        _advance(D, order, d)
+    return D[0].copy()

@@ -1,9 +1,10 @@
 """SIGTERM and Ctrl-C stop the compiled N-species loop within a step.
 
 Each test starts a case that takes well over the test's waits (30 species, nz = 1000: many
-seconds with either compiled scheme on a 2-core machine), in a subprocess whose ``_integrate`` prints a marker as the compiled loop
-starts, so that the signal surely arrives inside the compiled call (in the worker thread), not
-during the imports. Before cancellation existed, a signal there waited for the loop to return.
+seconds with either compiled scheme on a 2-core machine), in a subprocess whose compiled loop
+prints a marker as it starts, so that the signal surely arrives inside the compiled call (in
+the worker thread), not during the imports. Before cancellation existed, a signal there
+waited for the loop to return.
 """
 
 from __future__ import annotations

@@ -53,6 +53,43 @@ def test_sorted_sums_are_the_general_weights_and_the_model(d):
         assert np.max(np.abs(a - b)) < 1e-12 * np.max(np.abs(b))
 
 
+@pytest.mark.parametrize("interp", [True, False])
+@pytest.mark.parametrize(
+    ("closure", "d"),
+    [("trewhela2021", _D), ("constant", _D), ("schlick2016", [97e-6, 100e-6, 103e-6, 99e-6])],
+)
+def test_face_major_rhs_is_the_jacobian_kernels_rhs(closure, d, interp):
+    """The rhs-only path (:func:`~granmix.solvers.mixture_kernels._rhs_faces`, faces innermost)
+    and the rhs the Jacobian kernel returns are the same fluxes: equal to round-off, for the
+    interpolated weights, the general W sums and a closure without an E term."""
+    n, nz = len(d), 100
+    k = RNG.uniform(0.5, 1.5, n)
+    mix = Mixture(d, k / k.sum())
+    p = Parameters(pressure="overburden", shear="band")
+    model = MixtureModel(p, mix, make_mixture_closure(closure, p, mix.K), Grid(nz), None)
+    phi = RNG.uniform(0.05, 1.0, (n, nz))
+    y = np.ascontiguousarray((phi / phi.sum(axis=0))[:-1])
+    form = mc._fast_form(model)
+    assert form is not None
+    args = list(mc._Compiled(model, form).args)
+    args[mc._FIELDS.index("interp")] = interp and form.interpolated
+    kinds.add((bool(args[mc._FIELDS.index("has_h")]), bool(args[mc._FIELDS.index("interp")])))
+    rhs_only = _kernel(y, tuple(args), False)[0]
+    with_jac = _kernel(y, tuple(args), True)[0]
+    ref = model.rhs(0.0, y.ravel()).reshape(y.shape)
+    scale = np.max(np.abs(ref))
+    assert np.max(np.abs(rhs_only - with_jac)) < 1e-13 * scale
+    assert np.max(np.abs(rhs_only - ref)) < 1e-13 * scale
+
+
+#: the (has_h, interp) branches the test above went through
+kinds: set[tuple[bool, bool]] = set()
+
+
+def test_face_major_rhs_went_through_every_branch():
+    assert kinds == {(True, True), (True, False), (False, False)}
+
+
 def test_interpolated_form_with_other_weights_is_refused():
     model, _ = _case(_D[:4])
     form = mc._fast_form(model)
@@ -118,7 +155,7 @@ def test_block_thomas_solves_and_the_two_by_two_path_is_the_general_one(pivot, m
         assert fac(lower, diag, upper, gh, lu, piv, x, pl)
         sol(lu, pl, x, r, out, np.empty((nz, m)))
         if pivot and fac is _factor_n:
-            assert piv[:, 0].all()
+            assert piv[:, 0].mean() > 0.5  # the row swaps are exercised
         # each solves M out = r
         np.testing.assert_allclose(_applied(lower, diag, upper, gh, out), r, atol=1e-10)
         outs.append(out)

@@ -184,7 +184,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     sigma = 0.0
     for i in range(n):
         sigma += K[i] * (1.0 - K[i])
-    work = _work(m, n)
+    work = _work(m, n, nz)
     fac = (np.empty((nz, m, m)), np.empty((nz, m), dtype=np.int64), np.empty((nz, m, m)),
            np.empty((nz, m, m)), np.empty((nz, m)))  # fmt: skip
     lu, piv, x, pl = fac[:4]
@@ -354,7 +354,7 @@ def _fixed_ndf(history, mod, h, n_steps, order):
     Newton iterated to round-off on the Jacobian of each step's predictor (for the order test).
     Returns the last state."""
     k, m, nz = history.shape
-    work = _work(m, m + 1)
+    work = _work(m, m + 1, nz)
     fac = (np.empty((nz, m, m)), np.empty((nz, m), dtype=np.int64), np.empty((nz, m, m)),
            np.empty((nz, m, m)), np.empty((nz, m)))  # fmt: skip
     lu, piv, x, pl = fac[:4]

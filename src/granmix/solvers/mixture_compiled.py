@@ -226,7 +226,7 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
     sigma = 0.0
     for i in range(n):
         sigma += K[i] * (1.0 - K[i])
-    work = _work(m, n)
+    work = _work(m, n, nz)
     y = y0.copy()
     y_new, ym = np.empty((m, nz)), np.empty((m, nz))
     f0, f_new = np.empty((m, nz)), np.empty((m, nz))
@@ -322,7 +322,7 @@ def _fixed(y0, mod, h, n_steps, order4):
     """``n_steps`` steps of size h without step control (for the order test)."""
     m, nz = y0.shape
     n = m + 1
-    work = _work(m, n)
+    work = _work(m, n, nz)
     y, y_new, ym = y0.copy(), np.empty((m, nz)), np.empty((m, nz))
     f0, f_new = np.empty((m, nz)), np.empty((m, nz))
     ks, fs = np.empty((6, m, nz)), np.empty((2, m, nz))

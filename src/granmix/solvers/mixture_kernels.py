@@ -74,10 +74,14 @@ def _pow(x, a):
     return x**a
 
 
-def _work(m, n):
-    """The work arrays of :func:`_eval` for N = n species (m = n - 1 evolved)."""
+def _work(m, n, nz):
+    """The work arrays of :func:`_eval` (the first eight) and :func:`_rhs_faces` (the rest) for
+    N = n species (m = n - 1 evolved) on nz cells."""
+    nf = max(nz - 1, 1)
     return (np.empty(n), np.empty(m), np.empty((m, n)), np.empty(m), np.empty((m, n)),
-            np.empty(n + 1), np.empty(n + 1), np.empty((m, n)))  # fmt: skip
+            np.empty(n + 1), np.empty(n + 1), np.empty((m, n)),
+            np.empty((n, nf)), np.empty((m, nf)), np.empty((4, nf)), np.empty((n + 1, nf)),
+            np.empty((n + 1, nf)))  # fmt: skip
 
 
 _work_nb = nb.njit(cache=True, nogil=True)(_work)
@@ -172,7 +176,7 @@ def _eval(
     ``span_inv``, ``dlo``: each pair's sorted positions, 1/(d_hi - d_lo) and d_lo - d_(0)):
     O(N^2) a face instead of O(N^3).
     """
-    phi, grad, base, bsum, dq, c0, c1, hw = work
+    phi, grad, base, bsum, dq, c0, c1, hw = work[:8]
     m, nz = y.shape
     n = m + 1
     inv = 1.0 / dz
@@ -267,6 +271,77 @@ def _eval(
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _rhs_faces(y, d, F, alpha, G, H, W, has_h, interp, order, pairs, span_inv, dlo, dsh, Dz,  # noqa: PLR0913
+               beta, s_scale, d_ref, dz, rhs, work):  # fmt: skip
+    """The rhs of :func:`_eval` (the same fluxes, without the Jacobian) with the faces as the
+    innermost loop: every sum over species runs over whole rows of faces, which the compiler
+    vectorises (measured at nz = 250: ten species 71 -> 28 us, three 5.5 -> 2.6 us)."""
+    fphi, fgrad, aux, c0, c1 = work[8:]
+    m, nz = y.shape
+    n = m + 1
+    nf = nz - 1
+    inv = 1.0 / dz
+    dbar, bsum, fa, dcoef = aux[0], aux[1], aux[2], aux[3]
+    for f in range(nf):
+        fphi[m, f] = 1.0
+        dbar[f] = 0.0
+    for k in range(m):
+        dk = d[k]
+        for f in range(nf):
+            v = 0.5 * (y[k, f] + y[k, f + 1])
+            fphi[k, f] = v
+            fgrad[k, f] = (y[k, f + 1] - y[k, f]) * inv
+            fphi[m, f] -= v
+            dbar[f] += dk * v
+    for f in range(nf):
+        db = dbar[f] + d[m] * fphi[m, f]
+        dbar[f] = db
+        fa[f] = s_scale * F[f] * _pow(db, alpha)
+        dcoef[f] = Dz[f] * _pow(db, beta) / d_ref
+    if has_h and interp:
+        for f in range(nf):
+            c0[0, f] = 0.0
+            c1[0, f] = 0.0
+        for p in range(n):
+            k = order[p]
+            sh = dsh[p]
+            for f in range(nf):
+                v = fphi[k, f]
+                c0[p + 1, f] = c0[p, f] + v
+                c1[p + 1, f] = c1[p, f] + v * sh
+    for i in range(m):
+        for f in range(nf):
+            bsum[f] = 0.0
+        for j in range(n):
+            g = G[i, j]
+            hh = H[i, j] if has_h else 0.0
+            if g == 0.0 and hh == 0.0:
+                continue
+            if hh == 0.0:
+                for f in range(nf):
+                    bsum[f] += g * fphi[j, f]
+            elif interp:
+                lo, h1 = pairs[i, j, 0], pairs[i, j, 1]
+                dl, si = dlo[i, j], span_inv[i, j]
+                for f in range(nf):
+                    mid = (c1[h1, f] - c1[lo, f]) - dl * (c0[h1, f] - c0[lo, f])
+                    chi = mid * si + (c0[n, f] - c0[h1, f])
+                    bsum[f] += (g + hh * chi) * fphi[j, f]
+            else:
+                for f in range(nf):
+                    chi = 0.0
+                    for k in range(n):
+                        chi += W[i, j, k] * fphi[k, f]
+                    bsum[f] += (g + hh * chi) * fphi[j, f]
+        prev = 0.0
+        for f in range(nf):
+            q = (fa[f] * bsum[f] * fphi[i, f] + dcoef[f] * fgrad[i, f]) * inv
+            rhs[i, f] = q - prev
+            prev = q
+        rhs[i, nz - 1] = -prev
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _kernel(y, mod, want_jac):
     """(rhs, lower, diag, upper) of :func:`_eval` in new arrays (for tests)."""
     m, nz = y.shape
@@ -274,7 +349,7 @@ def _kernel(y, mod, want_jac):
     lower = np.zeros((nz, m, m))
     diag = np.zeros((nz, m, m))
     upper = np.zeros((nz, m, m))
-    _ev(y, mod, want_jac, rhs, lower, diag, upper, _work_nb(m, m + 1))
+    _ev(y, mod, want_jac, rhs, lower, diag, upper, _work_nb(m, m + 1, nz))
     return rhs, lower, diag, upper
 
 
@@ -503,6 +578,10 @@ def _ev(y, mod, want_jac, rhs, lower, diag, upper, work):
     """:func:`_eval` with the case's data as one tuple ``mod`` and the work arrays ``work``."""
     d, F, alpha, G, H, HW, W, has_h, interp, order, pairs, span_inv, dlo, dsh = mod[:14]
     Dz, beta, s_scale, d_ref, dz = mod[14:]
+    if not want_jac and y.shape[1] > 1:
+        _rhs_faces(y, d, F, alpha, G, H, W, has_h, interp, order, pairs, span_inv, dlo, dsh, Dz,
+                   beta, s_scale, d_ref, dz, rhs, work)  # fmt: skip
+        return
     _eval(y, d, F, alpha, G, H, HW, W, has_h, interp, order, pairs, span_inv, dlo, dsh, Dz, beta,
           s_scale, d_ref, dz, want_jac, rhs, lower, diag, upper, work)  # fmt: skip
 

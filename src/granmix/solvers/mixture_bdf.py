@@ -10,9 +10,10 @@ psi = sum_{j=1}^k gamma_j D_j / alpha_k and the corrector c f(y) - psi - (y - y_
 c = h / alpha_k, solved by Newton with M = I - c J factorised by :func:`._factor`. J is
 evaluated again only when the iteration fails to converge (at most 4 iterations, converged
 when the rate-extrapolated correction is under ``newton_tol`` in the error norm); M is
-factorised again when h or k changes (every k + 1 equal steps at the soonest). The local error
-is error_const_k ``|y - y_p|``; the next step and order from the errors of orders k - 1, k,
-k + 1 (Shampine & Reichelt's Sect. 2.3).
+factorised again when c has moved by more than :data:`_DGMAX` from the c of its factorisation
+(CVODE's rule; scipy factorises on every change of h or k) or after a failed iteration. The
+local error is error_const_k ``|y - y_p|``; the next step and order from the errors of orders
+k - 1, k, k + 1 (Shampine & Reichelt's Sect. 2.3).
 
 Per step this costs about two rhs calls and two block solves, against RODAS4's five rhs, one
 Jacobian, one factorisation and six solves (:mod:`.mixture_compiled`): a large-N gain where the
@@ -36,6 +37,12 @@ __all__: list[str] = []
 _MAX_ORDER, _NEWTON_MAXITER = 5, 4
 #: bounds of one step-size change
 _MIN_FACTOR, _MAX_FACTOR = 0.2, 10.0
+#: the factorisation of M = I - c J is kept while ``|c / c_lu - 1|`` <= this (c_lu its c):
+#: CVODE's dgmax (Hindmarsh et al. 2005, ACM TOMS 31, 363, Sect. 2.1). Measured (ten species,
+#: nz = 250, one machine): 0 (scipy's rule, a new factorisation on every change of h) 66 and
+#: 91 ms from the stable and unstable starts, 0.3 55 and 71 ms with the same steps; 0.5 was no
+#: faster and moved a ternary steady state by 2e-9
+_DGMAX = 0.3
 #: Shampine & Reichelt's (1997) Table 1 kappa of the NDF, orders 0 to 5
 _KAPPA = np.array([0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0])
 _GAMMA = np.concatenate(([0.0], np.cumsum(1.0 / np.arange(1, _MAX_ORDER + 1))))
@@ -103,17 +110,20 @@ def _predict(D, order, a_k, rtol, atol, y_pred, psi, scale):
     """The predictor y_p = sum_{j<=k} D_j, psi = sum_{j=1}^k gamma_j D_j / alpha_k and the
     error scale atol + rtol ``|y_p|``."""
     m, nz = y_pred.shape
+    for i in range(m):  # whole contiguous rows, one difference at a time (vectorised)
+        for c in range(nz):
+            y_pred[i, c] = D[0, i, c]
+            psi[i, c] = 0.0
+    for j in range(1, order + 1):
+        g = _GAMMA[j] / a_k
+        for i in range(m):
+            for c in range(nz):
+                v = D[j, i, c]
+                y_pred[i, c] += v
+                psi[i, c] += g * v
     for i in range(m):
         for c in range(nz):
-            acc = 0.0
-            ps = 0.0
-            for j in range(order + 1):
-                acc += D[j, i, c]
-            for j in range(1, order + 1):
-                ps += _GAMMA[j] * D[j, i, c]
-            y_pred[i, c] = acc
-            psi[i, c] = ps / a_k
-            scale[i, c] = atol + rtol * abs(acc)
+            scale[i, c] = atol + rtol * abs(y_pred[i, c])
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -134,13 +144,13 @@ def _newton(mod, y_pred, psi, cc, scale, tol, maxiter, fac, jac, work, y, d, f, 
     for k in range(maxiter):
         n_iter = k + 1
         _ev(y, mod, False, f, jac[0], jac[1], jac[2], work)
-        fin = True
+        tot = 0.0
         for i in range(m):
             for c in range(nz):
                 v = cc * f[i, c] - psi[i, c] - d[i, c]
-                fin = fin and np.isfinite(v)
+                tot += v * 0.0  # NaN once any v is not finite
                 r[i, c] = v
-        if not fin:
+        if not np.isfinite(tot):
             return False, n_iter, n_iter
         _solve(lu, pl, x, r, dy, zc)
         dy_norm = _norm(dy, scale)
@@ -215,6 +225,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             D[1, i, c] = h * f[i, c]
     order, n_equal = 1, 0
     have_lu = False
+    c_lu = 1.0
     n_steps, n_rhs, n_jac = 0, 1, 1
     code = 2
     while True:
@@ -247,12 +258,15 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             a_k = _ALPHA[order]
             cc = h / a_k
             _predict(D, order, a_k, rtol, atol, y_pred, psi, scale)
+            if have_lu and abs(cc / c_lu - 1.0) > _DGMAX:
+                have_lu = False
             converged = False
             while not converged:
                 if not have_lu:
                     if not _factor(jac[0], jac[1], jac[2], cc, lu, piv, x, pl):
                         break
                     have_lu = True
+                    c_lu = cc
                 converged, n_iter, n_ev = _newton(mod, y_pred, psi, cc, scale, newton_tol,
                                                   _NEWTON_MAXITER, fac, jac, work, y_new, d, f,
                                                   r, dy)  # fmt: skip
@@ -287,11 +301,12 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             code = 6 if ctl[0] != 0.0 else 3
             break
         secant = 0.0
+        ic = 1.0 / cc
         for i in range(m):
             for c in range(nz):
                 secant = max(secant, abs(y_new[i, c] - y[i, c]))
                 # the corrector's own derivative, f(y_new) to the Newton tolerance
-                f[i, c] = (psi[i, c] + d[i, c]) / cc
+                f[i, c] = (psi[i, c] + d[i, c]) * ic
         secant = secant / h * fast
         n_equal += 1
         t = t_new
@@ -337,7 +352,6 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
         h *= factor
         _change_d(D, order, factor, ru, rm, um, dnew)
         n_equal = 0
-        have_lu = False
     if idx[count - 1] != n_steps:
         states[count] = y
         idx[count] = n_steps

@@ -356,12 +356,12 @@ def _kernel(y, mod, want_jac):
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _factor_n(lower, diag, upper, gh, inv, piv, x, pl):
     """Block Thomas for M = I - gh J, in place, in the explicit-inverse form: with the pivots
-    M'_c = I - gh D_c + gh L_c X_{c-1} (L_c = -gh ``lower``_c), ``inv[c]`` = M'_c^-1 (from an
-    LU with partial pivoting, ``piv`` its row swaps), ``pl[c]`` = M'_c^-1 gh L_c and ``x[c]`` =
-    X_c = M'_c^-1 (-gh U_c). :func:`_solve_n` is then two matrix-vector products a cell on
-    the way down and one on the way up, with no divisions or triangular recurrences (explicit
-    loops: BLAS calls on blocks this small cost more than the arithmetic). False if a pivot
-    block is singular or not finite."""
+    M'_c = I - gh D_c + gh L_c X_{c-1} (-gh L_c the sub-diagonal block of M), ``inv[c]`` =
+    M'_c^-1 (from an LU with partial pivoting, ``piv`` its row swaps), ``pl[c]`` = gh L_c and
+    ``x[c]`` = X_c = M'_c^-1 (-gh U_c). :func:`_solve_n` is then two matrix-vector products a
+    cell on the way down and one on the way up, with no divisions or triangular recurrences
+    (explicit loops: BLAS calls on blocks this small cost more than the arithmetic). False if
+    a pivot block is singular or not finite."""
     nz, m, _ = diag.shape
     for c in range(nz):
         w = x[c]  # the pivot block's LU, in X_c's slot until X_c is formed
@@ -420,40 +420,41 @@ def _factor_n(lower, diag, upper, gh, inv, piv, x, pl):
         q = pl[c]
         for i in range(m):
             for k in range(m):
-                q[i, k] = 0.0
-        if c > 0:
-            for i in range(m):
-                for j in range(m):
-                    eij = e[i, j] * gh
-                    for k in range(m):
-                        q[i, k] += eij * lower[c, j, k]
+                q[i, k] = gh * lower[c, i, k] if c > 0 else 0.0
         xc = x[c]
-        for i in range(m):
-            for k in range(m):
-                xc[i, k] = 0.0
         if c < nz - 1:
             for i in range(m):
+                for k in range(m):
+                    xc[i, k] = 0.0
                 for j in range(m):
                     eij = -gh * e[i, j]
                     for k in range(m):
                         xc[i, k] += eij * upper[c, j, k]
+        else:  # no block above the last cell (its slot held the pivot's LU)
+            for i in range(m):
+                for k in range(m):
+                    xc[i, k] = 0.0
     return True
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _solve_n(inv, pl, x, r, out, zc):
     """out (N-1, nz) = M^-1 r with the factors of :func:`_factor_n` (``zc`` (nz, N-1): work):
-    z_c = inv_c r_c + pl_c z_{c-1} down, out_c = z_c - X_c out_{c+1} up."""
+    z_c = inv_c (r_c + pl_c z_{c-1}) down, out_c = z_c - X_c out_{c+1} up."""
     m, nz = r.shape
+    t = np.empty(m)
     for c in range(nz):
+        for i in range(m):
+            acc = r[i, c]
+            if c > 0:
+                for j in range(m):
+                    acc += pl[c, i, j] * zc[c - 1, j]
+            t[i] = acc
         z = zc[c]
         for i in range(m):
             acc = 0.0
             for j in range(m):
-                acc += inv[c, i, j] * r[j, c]
-            if c > 0:
-                for j in range(m):
-                    acc += pl[c, i, j] * zc[c - 1, j]
+                acc += inv[c, i, j] * t[j]
             z[i] = acc
     for i in range(m):
         out[i, nz - 1] = zc[nz - 1, i]

@@ -1,8 +1,11 @@
-r"""Compiled pieces of the N-species engine (:mod:`.mixture_compiled`): the face kernel (rhs and
-analytic block-tridiagonal Jacobian of the reduced state, the fast form of
-:class:`~granmix.mixture_closures.FastMixture`), block Thomas with a pivoted LU of each block,
-and S with dS/dt_D of a state (the :mod:`granmix.mixture_diagnostics` formulas). numba, with
-``cache=True``; each writes into arrays it is given, so the time loop allocates nothing.
+r"""Compiled pieces of the N-species engine (:mod:`.mixture_compiled`, :mod:`.mixture_bdf`): the
+face kernel (rhs and analytic block-tridiagonal Jacobian of the reduced state, the fast form of
+:class:`~granmix.mixture_closures.FastMixture`), the rhs alone with the faces innermost
+(vectorised), block Thomas keeping the inverse of each pivot block (an LU with partial pivoting;
+Cramer's rule for 2 x 2 blocks), S with dS/dt_D of a state (the
+:mod:`granmix.mixture_diagnostics` formulas) and the loops' step record and saved-state buffer.
+numba, with ``cache=True``; each writes into arrays it is given, so the time loops allocate
+nothing.
 """
 
 import platform

@@ -184,7 +184,7 @@ def _advance(D, order, d):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max_steps,  # noqa: PLR0912, PLR0915
-                   n_keep, ctl):  # fmt: skip
+                   n_keep, ctl, states):  # fmt: skip
     """The whole NDF time loop of one case (module docstring). Arguments, control slots and
     returns as :func:`.mixture_compiled._integrate`; n_jac counts Jacobian evaluations and
     the factorisations are not returned."""
@@ -210,7 +210,6 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     cap = 1024
     steps = np.empty((cap, 3))
     nbuf = 2 * max(n_keep, 2)
-    states = np.empty((nbuf + 1, m, nz))
     idx = np.empty(nbuf + 1, dtype=np.int64)
     _ev(y, mod, True, f, jac[0], jac[1], jac[2], work)
     s, ds = _observe(y, f, K, sigma)
@@ -358,7 +357,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
         count += 1
     out_steps = steps[: n_steps + 1].copy()
     _fp_mode(fp_saved)
-    return code, n_steps, n_rhs, n_jac, t, out_steps, states[:count].copy(), idx[:count].copy()
+    return code, n_steps, n_rhs, n_jac, t, out_steps, states[:count], idx[:count].copy()
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

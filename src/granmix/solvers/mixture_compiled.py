@@ -115,6 +115,12 @@ _RODAS_M = np.array([*_a[6:], 1.0, 1.0])
 
 
 @nb.njit(cache=True, nogil=True)
+def _states(n_keep, m, nz):
+    """The saved-state buffer of a time loop: 2 ``n_keep`` rows and the final state."""
+    return np.empty((2 * max(n_keep, 2) + 1, m, nz))
+
+
+@nb.njit(cache=True, nogil=True)
 def _factors(m, nz):
     """The block factorisation's arrays (lu, piv, x, pl, zc) of :func:`_factor` and
     :func:`_solve`."""
@@ -208,11 +214,14 @@ def _rodas4(h, y, f0, mod, lo, di, up, fac, work, ks, ym, fs, y_new, f_new, jac_
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max_steps, n_keep,
-               order4, ctl):  # fmt: skip
+               order4, ctl, states):  # fmt: skip
     """The whole time loop of one case, ROS2 or (``order4``) RODAS4, with preallocated work
     arrays and one Jacobian and block factorisation per step. ``ctl`` (float, 3): the control
     slots (:data:`_CANCEL` read before every step attempt, :data:`_T` written after every
-    accepted one).
+    accepted one). ``states``: the saved-state buffer (:func:`_states`), given by the caller
+    (allocated in the caller's thread, whose freed memory is reused from run to run: a buffer
+    allocated in a fresh worker thread cost ~5 ms of page faults a ten-species run at nz =
+    250).
 
     Returns (status code, n_steps, n_rhs, n_jac, t, steps (n_steps + 1, 3): t, S, dS/dt_D;
     states (count, N-1, nz) at the step indices ``idx``). States are kept on every ``stride``-th
@@ -240,7 +249,6 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
     cap = 1024
     steps = np.empty((cap, 3))
     nbuf = 2 * max(n_keep, 2)
-    states = np.empty((nbuf + 1, m, nz))
     idx = np.empty(nbuf + 1, dtype=np.int64)
     _ev(y, mod, True, f0, jac[0], jac[1], jac[2], work)
     s, ds = _observe(y, f0, K, sigma)
@@ -314,7 +322,7 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
         count += 1
     out_steps = steps[: n_steps + 1].copy()
     _fp_mode(fp_saved)
-    return code, n_steps, n_rhs, n_jac, t, out_steps, states[:count].copy(), idx[:count].copy()
+    return code, n_steps, n_rhs, n_jac, t, out_steps, states[:count], idx[:count].copy()
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -359,12 +367,13 @@ def _integrate_many(y0, d, F, alpha, G, H, HW, W, has_h, interp, order, pairs, s
         mod = (d[b], F[b], alpha[b], G[b], H[b], HW[b], W[b], has_h[b], interp[b], order[b],
                pairs[b], span_inv[b], dlo[b], dsh[b], Dz[b], beta[b], s_scale[b], d_ref[b],
                dz)  # fmt: skip
+        states = _states(n_keep, y0.shape[1], y0.shape[2])
         if scheme == 2:
             res = _integrate_bdf(y0[b], mod, K[b], fast[b], t_bound[b], to_steady, rtol, atol,
-                                 steady_tol, max_steps, n_keep, ctl)  # fmt: skip
+                                 steady_tol, max_steps, n_keep, ctl, states)  # fmt: skip
         else:
             res = _integrate(y0[b], mod, K[b], fast[b], t_bound[b], to_steady, rtol, atol,
-                             steady_tol, max_steps, n_keep, scheme == 1, ctl)  # fmt: skip
+                             steady_tol, max_steps, n_keep, scheme == 1, ctl, states)  # fmt: skip
         out.append(res)
         if res[0] != 6:
             ctl[2] += 1.0
@@ -645,10 +654,11 @@ def integrate_mixture_compiled(
     opts = (t_end is None, solver.rtol, solver.atol, solver.steady_tol, solver.max_steps)
     ctl = _control()
     code = _scheme(scheme)
+    states = _states(solver.n_out, *args[0].shape)  # in this thread: see _integrate
     if code == NDF:
-        task = partial(_integrate_bdf, *args, *opts, solver.n_out, ctl)
+        task = partial(_integrate_bdf, *args, *opts, solver.n_out, ctl, states)
     else:
-        task = partial(_integrate, *args, *opts, solver.n_out, code == RODAS4, ctl)
+        task = partial(_integrate, *args, *opts, solver.n_out, code == RODAS4, ctl, states)
     (out,) = _cancellable([task], [ctl])
     return _trajectory(model, out, solver, time.perf_counter() - start)
 

@@ -39,12 +39,17 @@ def hang_in_child(path, text):
     return write(path, text)
 
 
+def nap():
+    """A slow warm-up."""
+    time.sleep(2.0)
+
+
 def fail_everywhere(path, text):
     raise ValueError("bad share")
 
 
 def writer(path):
-    return int(Path(path).read_text().split()[1])
+    return int(Path(path).read_text().split()[-1])
 
 
 def test_one_process_runs_everything_here(tmp_path):
@@ -131,3 +136,29 @@ def test_split_processes_follows_the_limit():
     assert split_processes(1) == 0
     assert split_processes(0) == 0
     assert split_processes(None) in (0, split.CHILDREN)
+
+
+@needs_fork
+def test_a_share_named_by_a_string_is_imported_where_it_runs(tmp_path):
+    for k in range(3):
+        (tmp_path / f"{k}.txt").write_text("x")
+    pattern = str(tmp_path / "*.txt")
+    # the children warm up by importing a module and calling a function (no arguments)
+    with ForkedDrawers(["glob", "gc:collect"], processes=2) as drawers:
+        got = drawers.run([("glob:glob", (pattern,))] * (drawers.size + 1))
+    assert [sorted(map(str, paths)) for paths in got] == [sorted(
+        str(tmp_path / f"{k}.txt") for k in range(3))] * len(got)  # fmt: skip
+
+
+@needs_fork
+def test_a_large_share_does_not_wait_for_a_busy_child(tmp_path):
+    """The share is written to the pipe by a thread: submit returns while the child, still
+    warming up (here: sleeping 2 s), has not read its 8 MB yet."""
+    big = "x" * (8 * 2**20)
+    with ForkedDrawers(["time", "tests.unit.test_figures_split:nap"], processes=2) as drawers:
+        start = time.perf_counter()
+        drawers.submit([(write, (tmp_path / "0.txt", "0"))] + [(write, (tmp_path / "1.txt", big))])
+        assert time.perf_counter() - start < 1.0
+        got = drawers.collect()
+    assert Path(got[1][0]).read_text().startswith("x" * 100)
+    assert writer(got[1][0]) != PARENT  # the child read it after its nap and wrote it

@@ -7,9 +7,11 @@ curves evaluated through :mod:`granmix.theory` and least-squares power-law fits
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import pathlib
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from functools import partial
 from typing import Any
 
@@ -26,9 +28,10 @@ from matplotlib.figure import Figure  # noqa: E402
 from granmix import theory  # noqa: E402
 from granmix.diagnostics import power_law_fit  # noqa: E402
 from granmix.figures.files import FigureTask  # noqa: E402
+from granmix.figures.paper_split import FIGURES, start_figures  # noqa: E402
 from granmix.figures.split import ForkedDrawers  # noqa: E402
 
-__all__ = ["make_figures", "draw_figures", "start_figures"]
+__all__ = ["make_figures", "draw_figures"]
 
 T_LABEL = r"$\hat t = t\,f_{sl}/h$ (nondimensional)"
 Z_LABEL = r"$\hat z = z/h$ (nondimensional)"
@@ -376,16 +379,29 @@ def _fig5(study: xr.Dataset) -> Figure:
     return fig
 
 
-#: the paper's figures, in the order of :func:`make_figures`' paths
-FIGURES = ("fig2", "fig3", "fig4", "fig5")
-
-#: the two processes' shares (:class:`~granmix.figures.split.ForkedDrawers`): this process
-#: draws Figs 2 and 3 (about 2.4 s of one core, ``benchmarks/profile_figures.py``) after its
-#: other work (in ``granmix reproduce``, writing study.nc and importing matplotlib: about
-#: 0.7 s), the child Figs 4 and 5 (about 2.9 s)
-SHARES = (("fig2", "fig3"), ("fig4", "fig5"))
-
 _MAKERS = {"fig2": _fig2, "fig3": _fig3, "fig4": _fig4, "fig5": _fig5}
+
+
+def _style() -> contextlib.AbstractContextManager[None]:
+    """The text sizes and mathtext fonts of every figure here."""
+    return plt.rc_context({"font.size": 10, "axes.labelsize": 10, "mathtext.fontset": "dejavusans"})
+
+
+def warm_up() -> None:
+    """Draw a small figure with the paper's text styles (mathtext, bold letters, a log axis, a
+    legend, a colour bar) into memory as PNG and PDF, so that the first real figure of this
+    process does not pay for loading the fonts and glyphs; a figures' child process runs it
+    while it waits for its share (:class:`~granmix.figures.split.ForkedDrawers`)."""
+    with _style():
+        fig, ax = plt.subplots(figsize=(3, 2), constrained_layout=True)
+        ax.plot([1.0, 10.0], [0.0, 1.0], "o-", label=r"$\hat\tau_m\,\mathcal{S}_\phi$ Péclet")
+        ax.set(xscale="log", xlabel=T_LABEL, ylabel=S_LABEL)
+        ax.legend(fontsize=8)
+        _letter(ax, "A")
+        fig.colorbar(cm.ScalarMappable(cmap=RD_CMAP), ax=ax, label=RD_LABEL)
+        for fmt in ("png", "pdf"):
+            fig.savefig(io.BytesIO(), format=fmt, dpi=150)
+        plt.close(fig)
 
 
 def draw_figures(
@@ -400,7 +416,7 @@ def draw_figures(
     out_dir : str or os.PathLike
         Folder to write into (it must exist).
     names : sequence of str
-        Some of :data:`FIGURES`.
+        Some of :data:`~granmix.figures.paper_split.FIGURES`.
 
     Returns
     -------
@@ -409,7 +425,7 @@ def draw_figures(
     """
     out = pathlib.Path(out_dir)
     paths: list[pathlib.Path] = []
-    with plt.rc_context({"font.size": 10, "axes.labelsize": 10, "mathtext.fontset": "dejavusans"}):
+    with _style():
         for name in names:
             paths += FigureTask(partial(_MAKERS[name], study), out, name).run()
     return paths
@@ -430,9 +446,9 @@ def make_figures(
         Folder to write into (created if needed).
     processes : int or None
         With None (the default) or 2 or more, the figures are drawn in two processes, this
-        one and a forked child, :data:`SHARES` each, where that is possible (Linux, two CPUs:
-        :func:`granmix.figures.split.split_processes`); with 1, all four here. The figures
-        are the same either way.
+        one and a forked child, :data:`~granmix.figures.paper_split.SHARES` each, where that
+        is possible (Linux, two CPUs: :func:`granmix.figures.split.split_processes`); with 1,
+        all four here. The figures are the same either way.
 
     Returns
     -------
@@ -441,43 +457,3 @@ def make_figures(
     """
     with ForkedDrawers((), processes) as drawers:
         return start_figures(study, out_dir, drawers)()
-
-
-def start_figures(
-    study: xr.Dataset, out_dir: str | os.PathLike, drawers: ForkedDrawers
-) -> Callable[[], list[pathlib.Path]]:
-    """Start :func:`make_figures` in children forked earlier; returns the function that waits.
-
-    A job forks the children before its data is ready, so that their imports overlap its
-    work, sends them the figures here, writes its other files meanwhile, then calls the
-    returned function. The caller closes ``drawers``.
-
-    Parameters
-    ----------
-    study : xr.Dataset
-        As for :func:`make_figures`.
-    out_dir : str or os.PathLike
-        Folder to write into (created if needed).
-    drawers : ForkedDrawers
-        The child (:data:`SHARES`: the first here, the second there); with none (``size`` 0)
-        the returned function draws every figure here.
-
-    Returns
-    -------
-    callable
-        Waits for the figures and returns the paths of :func:`make_figures`, in its order.
-    """
-    out = pathlib.Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    if drawers.size == 0:
-        return partial(draw_figures, study, out)
-    drawers.submit([(draw_figures, (study, out, names)) for names in SHARES])
-    return partial(_in_order, drawers)
-
-
-def _in_order(drawers: ForkedDrawers) -> list[pathlib.Path]:
-    """The children's paths, ordered as :data:`FIGURES` (PNG, PDF each)."""
-    by_stem: dict[str, list[pathlib.Path]] = {}
-    for path in (p for paths in drawers.collect() for p in paths):
-        by_stem.setdefault(path.stem, []).append(path)
-    return [path for name in FIGURES for path in by_stem[name]]

@@ -28,16 +28,19 @@ sees its pipe close, and exits.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
+from multiprocessing.reduction import ForkingPickler
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -56,9 +59,24 @@ CHILDREN = 1
 #: run in between)
 _POLL = 0.05
 
-#: one share of the work: a picklable function (module level) and its arguments; it returns the
-#: paths it wrote
-Call = tuple[Callable[..., list[Path]], tuple[Any, ...]]
+#: one share of the work: a function, or its ``"module:name"`` (imported where it runs, so that
+#: the caller need not import it before it runs its own share), and its arguments; it returns
+#: the paths it wrote
+Call = tuple[Callable[..., list[Path]] | str, tuple[Any, ...]]
+
+
+def _resolve(func: Callable[..., Any] | str) -> Callable[..., Any]:
+    """The function itself, or the one a ``"module:name"`` string names (imported here)."""
+    if isinstance(func, str):
+        module, _, name = func.partition(":")
+        return getattr(importlib.import_module(module), name)
+    return func
+
+
+def _call(share: Call) -> list[Path]:
+    """Run one share here."""
+    func, args = share
+    return list(_resolve(func)(*args))
 
 
 def split_processes(requested: int | None = None) -> int:
@@ -95,13 +113,15 @@ def _child_main(conn: Connection, warm: Sequence[str]) -> None:
     quietly: the caller runs the share again and reports there."""
     signal.signal(signal.SIGTERM, _on_sigterm)  # unwind (temporary files removed), then exit
     try:
-        for module in warm:
-            importlib.import_module(module)
+        for item in warm:  # a module to import, or a "module:function" to call
+            if ":" in item:
+                _resolve(item)()
+            else:
+                importlib.import_module(item)
         msg = conn.recv()
         if msg is None:  # closed without work
             return
-        func, args = msg
-        paths = func(*args)
+        paths = _call(msg)
         conn.send(("ok", [str(p) for p in paths]))
     except BaseException as exc:  # noqa: BLE001 - every failure means "caller, run it again"
         try:
@@ -115,14 +135,40 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise SystemExit(1)
 
 
+class _Sender:
+    """Sends one share to a child from a thread: the share is pickled here, at once (so that an
+    error surfaces here, and later changes to its data do not count), and written to the pipe
+    by the thread, so that the caller goes on while a child that is still warming up has not
+    read it yet (a study is about 2 MB; a pipe holds 64 kB)."""
+
+    def __init__(self, conn: Connection, share: Call) -> None:
+        self._payload = ForkingPickler.dumps(share)
+        self._ok = False
+        self._thread = threading.Thread(target=self._run, args=(conn,), daemon=True)
+        self._thread.start()
+
+    def _run(self, conn: Connection) -> None:
+        try:
+            conn.send_bytes(self._payload)
+        except (OSError, ValueError):  # the child is gone
+            return
+        self._ok = True
+
+    def done(self) -> bool:
+        """Whether the share reached the pipe (waiting at most :data:`CHILD_TIMEOUT`)."""
+        self._thread.join(CHILD_TIMEOUT)
+        return self._ok
+
+
 class ForkedDrawers:
     """Child processes forked early, each to run one share of figure drawing later.
 
     Parameters
     ----------
     warm : sequence of str
-        Modules the children import at once, while the caller goes on (e.g.
-        ``["granmix.figures.paper"]``).
+        What the children do at once, while the caller goes on: modules to import (e.g.
+        ``"granmix.figures.paper"``) or ``"module:function"`` to call (no arguments; e.g.
+        :func:`granmix.figures.paper.warm_up`).
     processes : int or None
         The caller's limit (:func:`split_processes`); with 1, no child is forked.
 
@@ -136,7 +182,7 @@ class ForkedDrawers:
     def __init__(self, warm: Sequence[str] = (), processes: int | None = None) -> None:
         self._children: list[tuple[BaseProcess, Connection]] = []
         self._shares: list[Call] = []
-        self._sent: list[bool] = []
+        self._sent: list[_Sender] = []
         n = split_processes(processes)
         if n == 0:
             return
@@ -147,9 +193,17 @@ class ForkedDrawers:
                 child = ctx.Process(
                     target=_child_main, args=(theirs, tuple(warm)), name=f"granmix-figures-{k}"
                 )
-                with warnings.catch_warnings():  # Python >= 3.12 warns on fork with threads
-                    warnings.simplefilter("ignore", DeprecationWarning)
-                    child.start()
+                # the caller's objects are frozen out of the garbage collector across the fork,
+                # so that the child's collections do not walk (and copy, page by page) the
+                # caller's whole heap: gc.freeze's documented use (measured: the child's two
+                # figures 4.3 s without it, inside granmix reproduce)
+                gc.freeze()
+                try:
+                    with warnings.catch_warnings():  # Python >= 3.12 warns on fork w/ threads
+                        warnings.simplefilter("ignore", DeprecationWarning)
+                        child.start()
+                finally:
+                    gc.unfreeze()
                 theirs.close()
                 self._children.append((child, mine))
         except BaseException:
@@ -176,7 +230,7 @@ class ForkedDrawers:
             raise ValueError(f"{len(shares)} shares for {len(self._children)} children + 1")
         self._shares = list(shares)
         pairs = zip(self._children, shares[1:], strict=True) if self._children else ()
-        self._sent = [self._send(conn, share) for (_, conn), share in pairs]
+        self._sent = [_Sender(conn, share) for (_, conn), share in pairs]
 
     def collect(self) -> list[list[Path]]:
         """Run the caller's share, wait for the children's, and return every share's paths.
@@ -190,14 +244,13 @@ class ForkedDrawers:
         """
         shares, self._shares = self._shares, []
         if not self._children:
-            return [func(*args) for func, args in shares]
-        func, args = shares[0]
-        mine = func(*args)
+            return [_call(share) for share in shares]
+        mine = _call(shares[0])
         sent = zip(self._children, self._sent, strict=True)
-        got = [self._answer(conn) if ok else None for (_, conn), ok in sent]
+        got = [self._answer(conn) if sender.done() else None for (_, conn), sender in sent]
         theirs = [
-            paths if paths is not None else func(*args)
-            for paths, (func, args) in zip(got, shares[1:], strict=True)
+            paths if paths is not None else _call(share)
+            for paths, share in zip(got, shares[1:], strict=True)
         ]
         return [mine, *theirs]
 
@@ -216,14 +269,6 @@ class ForkedDrawers:
         """
         self.submit(shares)
         return self.collect()
-
-    @staticmethod
-    def _send(conn: Connection, share: Call) -> bool:
-        try:
-            conn.send(share)
-        except (OSError, ValueError):  # the child is gone
-            return False
-        return True
 
     @staticmethod
     def _answer(conn: Connection) -> list[Path] | None:

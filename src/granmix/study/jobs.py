@@ -21,6 +21,8 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
+from ..figures.paper_split import WARM as FIGURE_WARM_UP
+from ..figures.paper_split import start_figures
 from ..figures.split import ForkedDrawers
 from ..io.atomic import TEMP_GLOB, atomic_path, write_text_atomic
 from ..io.config import RUN_KEYS, read_toml
@@ -179,13 +181,11 @@ def reproduce(
     )
     # the figures' processes are forked now, so that their imports overlap the assembly and
     # their drawing the writing of study.nc and summary.csv (figures/split.py)
-    drawers = ForkedDrawers(["granmix.figures.paper"], workers) if figures else None
+    drawers = ForkedDrawers(FIGURE_WARM_UP, workers) if figures else None
     try:
         tables = result.tables()
         study = assemble_study(tables, nz=nz)
         if drawers is not None:
-            from ..figures.paper import start_figures
-
             pending = start_figures(study, out, drawers)
         files = [write_netcdf(study, out / "study.nc")]
         main = {c.id for c in paper_cases(nz)}

@@ -215,9 +215,14 @@ class PairwiseTrewhela2021(MixtureClosure):
     ) -> Array:
         x, one = _points(phi)
         dd = np.asarray(d, dtype=float)
-        chi = np.einsum("ijk,kz->ijz", large_weights(dd), x)
+        n = dd.size
+        r, sign = _ratio_and_sign(dd)
         pref = self.B * self.rho_star * g * np.asarray(gdot) * mean_diameter(x, dd) ** 2
-        f = (pref / np.asarray(p)) * self._bracket(chi, dd)
+        # the bracket of _bracket, formed in place on chi (one product for all pairs)
+        f = (large_weights(dd).reshape(n * n, n) @ x).reshape(n, n, -1)
+        f *= (sign * self.E * (r - 1.0) ** 2)[:, :, None]
+        f += (sign * (r - 1.0))[:, :, None]
+        f *= pref / np.asarray(p)
         return f[..., 0] if one else f
 
     def fast_form(
@@ -641,21 +646,21 @@ def ill_posed_fraction(
     if n < 3:
         return 0.0
     x = np.random.default_rng(seed).dirichlet(np.ones(n), samples).T
-    gd, pp = np.full(samples, float(gdot)), np.full(samples, float(p))
-
-    def flux(phi: Array) -> Array:
-        f = closure.pair_rates(phi, dd, rho, gd, pp, g)
-        return -np.sum(f * phi[:, None, :] * phi[None, :, :], axis=1)[:-1]
-
-    jac = np.empty((samples, n - 1, n - 1))
+    # every perturbed composition in one call (the rates are pointwise): (n, 2 (n - 1), samples),
+    # up and down in species k at [:, 2k] and [:, 2k + 1], moved from the last species
     eps = 1e-6
+    pts = np.repeat(x[:, None, :], 2 * (n - 1), axis=1)
     for k in range(n - 1):
-        up, down = x.copy(), x.copy()
-        up[k] += eps
-        up[-1] -= eps
-        down[k] -= eps
-        down[-1] += eps
-        jac[:, :, k] = ((flux(up) - flux(down)) / (2 * eps)).T
+        pts[k, 2 * k] += eps
+        pts[-1, 2 * k] -= eps
+        pts[k, 2 * k + 1] -= eps
+        pts[-1, 2 * k + 1] += eps
+    phi = pts.reshape(n, -1)
+    size = phi.shape[1]
+    f = closure.pair_rates(phi, dd, rho, np.full(size, float(gdot)), np.full(size, float(p)), g)
+    flux = -np.einsum("ijz,jz->iz", f[:-1], phi) * phi[:-1]  # F_i = -sum_j f_ij phi_i phi_j
+    flux = flux.reshape(n - 1, n - 1, 2, samples)  # (i, k, up/down, sample)
+    jac = np.transpose((flux[:, :, 0] - flux[:, :, 1]) / (2 * eps), (2, 0, 1))
     ev = np.linalg.eigvals(jac)
     scale = np.maximum(np.max(np.abs(ev), axis=1), 1e-300)
     return float(np.mean(np.max(np.abs(ev.imag), axis=1) > 1e-3 * scale))

@@ -214,7 +214,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     _ev(y, mod, True, f, jac[0], jac[1], jac[2], work)
     s, ds = _observe(y, f, K, sigma)
     steps[0, 0], steps[0, 1], steps[0, 2] = 0.0, s, ds
-    states[0] = y
+    states[0, :m] = y
     idx[0] = 0
     count, stride = 1, 1
     t, h = 0.0, 1e-7 / fast
@@ -352,7 +352,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
         _change_d(D, order, factor, ru, rm, um, dnew)
         n_equal = 0
     if idx[count - 1] != n_steps:
-        states[count] = y
+        states[count, :m] = y
         idx[count] = n_steps
         count += 1
     out_steps = steps[: n_steps + 1].copy()

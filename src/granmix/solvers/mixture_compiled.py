@@ -53,7 +53,17 @@ from ..mixture_model import MixtureModel
 from .base import Array, Solver
 from .mixture import MixtureTrajectory, Observe, _thin
 from .mixture_bdf import _fixed_ndf, _integrate_bdf
-from .mixture_kernels import _ev, _factor, _fp_mode, _keep, _kernel, _observe, _record, _solve
+from .mixture_kernels import (
+    _compact,
+    _ev,
+    _factor,
+    _fp_mode,
+    _keep,
+    _kernel,
+    _observe,
+    _record,
+    _solve,
+)
 from .mixture_kernels import _work_nb as _work
 
 __all__ = [
@@ -116,8 +126,10 @@ _RODAS_M = np.array([*_a[6:], 1.0, 1.0])
 
 @nb.njit(cache=True, nogil=True)
 def _states(n_keep, m, nz):
-    """The saved-state buffer of a time loop: 2 ``n_keep`` rows and the final state."""
-    return np.empty((2 * max(n_keep, 2) + 1, m, nz))
+    """The saved-state buffer of a time loop for m = N - 1 evolved species: 2 ``n_keep`` rows
+    and the final state, each with room for all N species (the loop writes the first m;
+    :func:`~.mixture_kernels._compact` adds the last in place)."""
+    return np.empty((2 * max(n_keep, 2) + 1, m + 1, nz))
 
 
 @nb.njit(cache=True, nogil=True)
@@ -253,7 +265,7 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
     _ev(y, mod, True, f0, jac[0], jac[1], jac[2], work)
     s, ds = _observe(y, f0, K, sigma)
     steps[0, 0], steps[0, 1], steps[0, 2] = 0.0, s, ds
-    states[0] = y
+    states[0, :m] = y
     idx[0] = 0
     count, stride = 1, 1
     t, h = 0.0, 1e-7 / fast
@@ -317,7 +329,7 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
             break
         h *= min(5.0, 0.8 * max(err, 1e-12) ** expo)
     if idx[count - 1] != n_steps:
-        states[count] = y
+        states[count, :m] = y
         idx[count] = n_steps
         count += 1
     out_steps = steps[: n_steps + 1].copy()
@@ -538,12 +550,20 @@ def _message(code: int, t: float, solver: Solver) -> tuple[str, str]:
     return "failed", f"no steady state by t_D={t:.6g}; raise t_max_diff"
 
 
-def _trajectory(model: MixtureModel, out: tuple, solver: Solver, wall: float) -> MixtureTrajectory:
+def _trajectory(
+    model: MixtureModel, out: tuple, solver: Solver, wall: float, copy: bool = True
+) -> MixtureTrajectory:
+    """The trajectory of a compiled loop's output: the kept states thinned to ``n_out`` and
+    completed with the last species in place in the loop's buffer (one pass, no temporaries);
+    ``copy=False``: phi is a view of that buffer (no new array: a fresh one cost ~3 ms of page
+    faults a ten-species run at nz = 250; the buffer is at most about twice phi)."""
     code, n_steps, n_rhs, n_jac, t, steps, states, idx = out
     status, message = _message(int(code), float(t), solver)
     keep = _thin(len(idx), solver.n_out)
-    ys = states[keep]
-    phi = np.concatenate([ys, 1.0 - ys.sum(axis=1, keepdims=True)], axis=1)
+    _compact(states, keep)
+    phi = states[: keep.size]
+    if copy:
+        phi = phi.copy()
     return MixtureTrajectory(
         t=steps[idx[keep], 0],
         phi=phi,
@@ -660,7 +680,7 @@ def integrate_mixture_compiled(
     else:
         task = partial(_integrate, *args, *opts, solver.n_out, code == RODAS4, ctl, states)
     (out,) = _cancellable([task], [ctl])
-    return _trajectory(model, out, solver, time.perf_counter() - start)
+    return _trajectory(model, out, solver, time.perf_counter() - start, copy=False)
 
 
 def fixed_step_solution(

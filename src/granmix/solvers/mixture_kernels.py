@@ -616,7 +616,29 @@ def _keep(states, idx, count, stride, nbuf, n_steps, y):
             count = nbuf // 2
             stride *= 2
         if n_steps % stride == 0:
-            states[count] = y
+            states[count, : y.shape[0]] = y
             idx[count] = n_steps
             count += 1
     return count, stride
+
+
+@nb.njit(cache=True, nogil=True)
+def _compact(states, keep):
+    """Move the saved states ``keep`` (increasing row indices) to the buffer's first rows, in
+    place, and complete each with the last species, 1 - sum of the others (summed in species
+    order, as numpy sums over that axis). ``states`` (rows, N, nz): the loops fill rows :N-1."""
+    m = states.shape[1] - 1
+    nz = states.shape[2]
+    for q in range(keep.size):
+        src = keep[q]  # >= q: a row is read before it is overwritten
+        if src != q:
+            for i in range(m):
+                for c in range(nz):
+                    states[q, i, c] = states[src, i, c]
+        for c in range(nz):
+            states[q, m, c] = 0.0
+        for i in range(m):
+            for c in range(nz):
+                states[q, m, c] += states[q, i, c]
+        for c in range(nz):
+            states[q, m, c] = 1.0 - states[q, m, c]

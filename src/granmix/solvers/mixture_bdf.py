@@ -78,24 +78,24 @@ def _change_d(D, order, factor, ru, rm, um, new):
                 acc += rm[i, q] * um[q, j]
             ru[i, j] = acc
     m, nz = D.shape[1], D.shape[2]
-    for k in range(1, order + 1):
-        for i in range(m):
+    for i in range(m):  # one species row at a time: its differences stay in the L1 cache
+        for k in range(1, order + 1):
             for c in range(nz):
                 new[k, i, c] = 0.0
-        for j in range(1, order + 1):
-            w = ru[j, k]
-            for i in range(m):
+            for j in range(1, order + 1):
+                w = ru[j, k]
                 for c in range(nz):
                     new[k, i, c] += w * D[j, i, c]
-    for k in range(1, order + 1):
-        for i in range(m):
+        for k in range(1, order + 1):
             for c in range(nz):
                 D[k, i, c] = new[k, i, c]
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _norm(x, scale):
-    """The RMS norm of x / scale over every value."""
+    """The RMS norm of x / scale over every value (one serial sum: the step control's decisions
+    are kept bit for bit; four interleaved partial sums moved the ten-bin run's states by 2e-10
+    for no measurable gain)."""
     m, nz = x.shape
     acc = 0.0
     for i in range(m):
@@ -106,22 +106,60 @@ def _norm(x, scale):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _finite(x):
+    """Whether every value of the C-contiguous x is finite (four interleaved sums of x * 0, NaN
+    once any is not: the same answer in any order)."""
+    v = x.reshape(-1)
+    n = v.size
+    a0 = a1 = a2 = a3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        a0 += v[k] * 0.0
+        a1 += v[k + 1] * 0.0
+        a2 += v[k + 2] * 0.0
+        a3 += v[k + 3] * 0.0
+        k += 4
+    while k < n:
+        a0 += v[k] * 0.0
+        k += 1
+    return np.isfinite(a0 + a1 + a2 + a3)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _max_change(a, b):
+    """max ``|a - b|`` over every value (C-contiguous arrays of one shape; 0 for none), in four
+    interleaved partial maxima (the same answer in any order)."""
+    v, w = a.reshape(-1), b.reshape(-1)
+    n = v.size
+    a0 = a1 = a2 = a3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        a0 = max(a0, abs(v[k] - w[k]))
+        a1 = max(a1, abs(v[k + 1] - w[k + 1]))
+        a2 = max(a2, abs(v[k + 2] - w[k + 2]))
+        a3 = max(a3, abs(v[k + 3] - w[k + 3]))
+        k += 4
+    while k < n:
+        a0 = max(a0, abs(v[k] - w[k]))
+        k += 1
+    return max(max(a0, a1), max(a2, a3))
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _predict(D, order, a_k, rtol, atol, y_pred, psi, scale):
     """The predictor y_p = sum_{j<=k} D_j, psi = sum_{j=1}^k gamma_j D_j / alpha_k and the
     error scale atol + rtol ``|y_p|``."""
     m, nz = y_pred.shape
-    for i in range(m):  # whole contiguous rows, one difference at a time (vectorised)
+    for i in range(m):  # one species row at a time, one difference at a time (vectorised)
         for c in range(nz):
             y_pred[i, c] = D[0, i, c]
             psi[i, c] = 0.0
-    for j in range(1, order + 1):
-        g = _GAMMA[j] / a_k
-        for i in range(m):
+        for j in range(1, order + 1):
+            g = _GAMMA[j] / a_k
             for c in range(nz):
                 v = D[j, i, c]
                 y_pred[i, c] += v
                 psi[i, c] += g * v
-    for i in range(m):
         for c in range(nz):
             scale[i, c] = atol + rtol * abs(y_pred[i, c])
 
@@ -144,13 +182,10 @@ def _newton(mod, y_pred, psi, cc, scale, tol, maxiter, fac, jac, work, y, d, f, 
     for k in range(maxiter):
         n_iter = k + 1
         _ev(y, mod, False, f, jac[0], jac[1], jac[2], work)
-        tot = 0.0
         for i in range(m):
             for c in range(nz):
-                v = cc * f[i, c] - psi[i, c] - d[i, c]
-                tot += v * 0.0  # NaN once any v is not finite
-                r[i, c] = v
-        if not np.isfinite(tot):
+                r[i, c] = cc * f[i, c] - psi[i, c] - d[i, c]
+        if not _finite(r):
             return False, n_iter, n_iter
         _solve(lu, pl, x, r, dy, zc)
         dy_norm = _norm(dy, scale)
@@ -172,12 +207,11 @@ def _advance(D, order, d):
     """The differences of the accepted step: D^{j+1} y_n = D^j y_n - D^j y_{n-1}, with
     d = D^{k+1} y_n (the corrector's y_n - y_p); D[0] becomes y_n."""
     m, nz = d.shape
-    for i in range(m):
+    for i in range(m):  # one species row at a time
         for c in range(nz):
             D[order + 2, i, c] = d[i, c] - D[order + 1, i, c]
             D[order + 1, i, c] = d[i, c]
-    for j in range(order, -1, -1):
-        for i in range(m):
+        for j in range(order, -1, -1):
             for c in range(nz):
                 D[j, i, c] += D[j + 1, i, c]
 
@@ -299,14 +333,12 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
         if not accepted:
             code = 6 if ctl[0] != 0.0 else 3
             break
-        secant = 0.0
         ic = 1.0 / cc
         for i in range(m):
             for c in range(nz):
-                secant = max(secant, abs(y_new[i, c] - y[i, c]))
                 # the corrector's own derivative, f(y_new) to the Newton tolerance
                 f[i, c] = (psi[i, c] + d[i, c]) * ic
-        secant = secant / h * fast
+        secant = _max_change(y_new, y) / h * fast
         n_equal += 1
         t = t_new
         n_steps += 1

@@ -97,7 +97,7 @@ def _scheme(code: int) -> Iterator[None]:
     try:
         yield
     finally:
-        mc.DEFAULT_ORDER4 = saved
+        mc.DEFAULT_SCHEME = saved
 
 
 if __name__ == "__main__":

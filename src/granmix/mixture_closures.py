@@ -621,6 +621,14 @@ def segregation_order(f: ArrayLike) -> NDArray[np.intp]:
     return np.argsort(-sinks, kind="stable")
 
 
+def _inviscid_flux(
+    closure: MixtureClosure, phi: Array, d: Array, rho: ArrayLike, gdot: Array, p: Array, g: float
+) -> Array:
+    """F_i = -sum_j f_ij phi_i phi_j of the first N - 1 species at the points phi (N, n)."""
+    f = closure.pair_rates(phi, d, rho, gdot, p, g)
+    return -np.einsum("ijz,jz->iz", f[:-1], phi) * phi[:-1]
+
+
 def ill_posed_fraction(
     closure: MixtureClosure,
     d: ArrayLike,
@@ -646,21 +654,20 @@ def ill_posed_fraction(
     if n < 3:
         return 0.0
     x = np.random.default_rng(seed).dirichlet(np.ones(n), samples).T
-    # every perturbed composition in one call (the rates are pointwise): (n, 2 (n - 1), samples),
-    # up and down in species k at [:, 2k] and [:, 2k + 1], moved from the last species
+    gd, pp = np.full(samples, float(gdot)), np.full(samples, float(p))
+    # one call per perturbation (256 points: a matrix product that small stays on one BLAS
+    # thread, which matters while the compiled loop runs beside this check)
+    jac = np.empty((samples, n - 1, n - 1))
     eps = 1e-6
-    pts = np.repeat(x[:, None, :], 2 * (n - 1), axis=1)
     for k in range(n - 1):
-        pts[k, 2 * k] += eps
-        pts[-1, 2 * k] -= eps
-        pts[k, 2 * k + 1] -= eps
-        pts[-1, 2 * k + 1] += eps
-    phi = pts.reshape(n, -1)
-    size = phi.shape[1]
-    f = closure.pair_rates(phi, dd, rho, np.full(size, float(gdot)), np.full(size, float(p)), g)
-    flux = -np.einsum("ijz,jz->iz", f[:-1], phi) * phi[:-1]  # F_i = -sum_j f_ij phi_i phi_j
-    flux = flux.reshape(n - 1, n - 1, 2, samples)  # (i, k, up/down, sample)
-    jac = np.transpose((flux[:, :, 0] - flux[:, :, 1]) / (2 * eps), (2, 0, 1))
+        up, down = x.copy(), x.copy()
+        up[k] += eps
+        up[-1] -= eps
+        down[k] -= eps
+        down[-1] += eps
+        f_up = _inviscid_flux(closure, up, dd, rho, gd, pp, g)
+        f_down = _inviscid_flux(closure, down, dd, rho, gd, pp, g)
+        jac[:, :, k] = ((f_up - f_down) / (2 * eps)).T
     ev = np.linalg.eigvals(jac)
     scale = np.maximum(np.max(np.abs(ev), axis=1), 1e-300)
     return float(np.mean(np.max(np.abs(ev.imag), axis=1) > 1e-3 * scale))

@@ -153,6 +153,22 @@ def test_the_registry_closures_are_hyperbolic_and_a_non_monotone_one_is_flagged(
     assert run.trajectory.engine == "scipy"
 
 
+def test_the_ill_posedness_warning_fires_on_the_compiled_path_too(monkeypatch):
+    # the compiled path runs the check beside the loop, in a second thread: its answer must
+    # still reach the caller as the warning, pointing at the caller's line
+    import granmix.runs.mixture as rm
+
+    monkeypatch.setattr(rm, "_ill_posed", lambda model: 0.25)
+    mix = Mixture([50e-6, 80e-6, 143e-6], [0.2, 0.3, 0.5])
+    with pytest.warns(UserWarning, match="not hyperbolic at 25% of sampled") as got:
+        run = simulate_mixture(Parameters(), mix, ic="mixed", nz=40, t_end=1e-3)
+    assert run.trajectory.engine == "compiled"
+    assert got[0].filename == __file__
+    with pytest.warns(UserWarning, match="not hyperbolic at 25% of sampled") as got:
+        rm.simulate_mixture_batch(Parameters(), [mix, mix], ic="mixed", nz=40, t_end=1e-3)
+    assert len(got) == 2 and got[0].filename == __file__
+
+
 # ---------------------------------------------------------------------- the model
 @pytest.mark.parametrize("closure", ["trewhela2021", "constant"])
 @pytest.mark.parametrize(

@@ -19,6 +19,7 @@ import dataclasses
 import math
 import warnings
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -304,12 +305,39 @@ def simulate_mixture(
         An N-species closure name (:data:`~granmix.mixture_closures.MIXTURE_CLOSURE_REGISTRY`)
         or object; default ``params.closure``.
     """
-    case = _prepare(params, mixture, ic, nz, method, t_end, solver, shear_profile, closure)
+    case = _prepare(params, mixture, ic, nz, method, t_end, solver, shear_profile, closure, False)
     if _uses_compiled(case):
-        traj = integrate_mixture_compiled(case.model, case.phi0, case.solver, None, case.t_diff)
+        # the ill-posedness check (numpy, ~4 ms for ten species) runs in a second thread while
+        # the compiled loop (which releases the GIL) runs in its own: on a second core it
+        # costs no wall time; its warning is given when both are done
+        with ThreadPoolExecutor(1, thread_name_prefix="granmix-check") as pool:
+            bad = pool.submit(_ill_posed, case.model)
+            traj = integrate_mixture_compiled(case.model, case.phi0, case.solver, None, case.t_diff)
+            _warn_ill_posed(case.model, bad.result())
     else:
+        _warn_ill_posed(case.model, _ill_posed(case.model))
         traj = _integrate_scipy(case)
     return _finish(case, traj, throw)
+
+
+def _ill_posed(model: MixtureModel) -> float:
+    """:func:`~granmix.mixture_closures.ill_posed_fraction` of the model's closure and species
+    at the layer's reference shear rate and pressure."""
+    p = model.params
+    return ill_posed_fraction(model.closure, model.mixture.d, model.rho, p.shear_rate, p.p0, p.g)
+
+
+def _warn_ill_posed(model: MixtureModel, bad: float, stacklevel: int = 3) -> None:
+    """Gray & Ancey's warning when a share ``bad`` > 0 of compositions is not hyperbolic (given
+    at the level of the caller of :func:`simulate_mixture` or :func:`simulate_mixture_batch`)."""
+    if bad > 0:
+        warnings.warn(
+            f"the inviscid N-species system of closure {model.closure.name!r} is not hyperbolic "
+            f"at {100 * bad:.3g}% of sampled compositions (complex characteristic speeds, Gray & "
+            "Ancey 2011): without diffusion it would be ill-posed, and the solution may depend on "
+            "the grid",
+            stacklevel=stacklevel,
+        )
 
 
 @dataclass
@@ -357,7 +385,10 @@ def _prepare(  # noqa: PLR0913
     solver: Solver | None,
     shear_profile: ShearData | None,
     closure: str | MixtureClosure | None,
+    check: bool = True,
 ) -> _Case:
+    """One case set up; ``check``: give the ill-posedness warning here (else the caller does,
+    with :func:`_ill_posed` and :func:`_warn_ill_posed`)."""
     params = Parameters() if params is None else params
     if not isinstance(params, Parameters):
         raise ParameterError(f"params must be a granmix.Parameters, got {params!r}")
@@ -389,15 +420,8 @@ def _prepare(  # noqa: PLR0913
         else mixture_initial_profile(ic_name, model.grid, mixture.K, model.order)
     )
     phi0 = model.full(phi0[:-1])
-    bad = ill_posed_fraction(law, mixture.d, model.rho, params.shear_rate, params.p0, params.g)
-    if bad > 0:
-        warnings.warn(
-            f"the inviscid N-species system of closure {law.name!r} is not hyperbolic at "
-            f"{100 * bad:.3g}% of sampled compositions (complex characteristic speeds, Gray & "
-            "Ancey 2011): without diffusion it would be ill-posed, and the solution may depend on "
-            "the grid",
-            stacklevel=3,
-        )
+    if check:
+        _warn_ill_posed(model, _ill_posed(model), stacklevel=5)  # via the batch's listcomp
     t_diff = None if t_end is None else t_end / model.seconds_per_t_diff
     return _Case(params, mixture, ic_name, model, solver, phi0, t_diff)
 

@@ -374,12 +374,20 @@ def _factor_n(lower, diag, upper, gh, inv, piv, x, pl):
                 if i == k:
                     v += 1.0
                 w[i, k] = v
-        if c > 0:  # - L_c X_{c-1}, with L_c = -gh lower_c
+        if c > 0:  # - L_c X_{c-1}, with L_c = -gh lower_c (two j a pass, the same sums)
+            xp = x[c - 1]
             for i in range(m):
-                for j in range(m):
-                    lij = gh * lower[c, i, j]
+                j = 0
+                while j + 2 <= m:
+                    l0 = gh * lower[c, i, j]
+                    l1 = gh * lower[c, i, j + 1]
                     for k in range(m):
-                        w[i, k] += lij * x[c - 1, j, k]
+                        w[i, k] = (w[i, k] + l0 * xp[j, k]) + l1 * xp[j + 1, k]
+                    j += 2
+                if j < m:
+                    l0 = gh * lower[c, i, j]
+                    for k in range(m):
+                        w[i, k] += l0 * xp[j, k]
         for col in range(m):  # LU with partial pivoting
             p = col
             big = abs(w[col, col])
@@ -429,10 +437,18 @@ def _factor_n(lower, diag, upper, gh, inv, piv, x, pl):
             for i in range(m):
                 for k in range(m):
                     xc[i, k] = 0.0
-                for j in range(m):
-                    eij = -gh * e[i, j]
+                uc = upper[c]
+                j = 0
+                while j + 2 <= m:  # two j a pass, the same sums
+                    e0 = -gh * e[i, j]
+                    e1 = -gh * e[i, j + 1]
                     for k in range(m):
-                        xc[i, k] += eij * upper[c, j, k]
+                        xc[i, k] = (xc[i, k] + e0 * uc[j, k]) + e1 * uc[j + 1, k]
+                    j += 2
+                if j < m:
+                    e0 = -gh * e[i, j]
+                    for k in range(m):
+                        xc[i, k] += e0 * uc[j, k]
         else:  # no block above the last cell (its slot held the pivot's LU)
             for i in range(m):
                 for k in range(m):

@@ -215,9 +215,14 @@ class PairwiseTrewhela2021(MixtureClosure):
     ) -> Array:
         x, one = _points(phi)
         dd = np.asarray(d, dtype=float)
-        chi = np.einsum("ijk,kz->ijz", large_weights(dd), x)
+        n = dd.size
+        r, sign = _ratio_and_sign(dd)
         pref = self.B * self.rho_star * g * np.asarray(gdot) * mean_diameter(x, dd) ** 2
-        f = (pref / np.asarray(p)) * self._bracket(chi, dd)
+        # the bracket of _bracket, formed in place on chi (one product for all pairs)
+        f = (large_weights(dd).reshape(n * n, n) @ x).reshape(n, n, -1)
+        f *= (sign * self.E * (r - 1.0) ** 2)[:, :, None]
+        f += (sign * (r - 1.0))[:, :, None]
+        f *= pref / np.asarray(p)
         return f[..., 0] if one else f
 
     def fast_form(
@@ -616,6 +621,14 @@ def segregation_order(f: ArrayLike) -> NDArray[np.intp]:
     return np.argsort(-sinks, kind="stable")
 
 
+def _inviscid_flux(
+    closure: MixtureClosure, phi: Array, d: Array, rho: ArrayLike, gdot: Array, p: Array, g: float
+) -> Array:
+    """F_i = -sum_j f_ij phi_i phi_j of the first N - 1 species at the points phi (N, n)."""
+    f = closure.pair_rates(phi, d, rho, gdot, p, g)
+    return -np.einsum("ijz,jz->iz", f[:-1], phi) * phi[:-1]
+
+
 def ill_posed_fraction(
     closure: MixtureClosure,
     d: ArrayLike,
@@ -642,11 +655,8 @@ def ill_posed_fraction(
         return 0.0
     x = np.random.default_rng(seed).dirichlet(np.ones(n), samples).T
     gd, pp = np.full(samples, float(gdot)), np.full(samples, float(p))
-
-    def flux(phi: Array) -> Array:
-        f = closure.pair_rates(phi, dd, rho, gd, pp, g)
-        return -np.sum(f * phi[:, None, :] * phi[None, :, :], axis=1)[:-1]
-
+    # one call per perturbation (256 points: a matrix product that small stays on one BLAS
+    # thread, which matters while the compiled loop runs beside this check)
     jac = np.empty((samples, n - 1, n - 1))
     eps = 1e-6
     for k in range(n - 1):
@@ -655,7 +665,9 @@ def ill_posed_fraction(
         up[-1] -= eps
         down[k] -= eps
         down[-1] += eps
-        jac[:, :, k] = ((flux(up) - flux(down)) / (2 * eps)).T
+        f_up = _inviscid_flux(closure, up, dd, rho, gd, pp, g)
+        f_down = _inviscid_flux(closure, down, dd, rho, gd, pp, g)
+        jac[:, :, k] = ((f_up - f_down) / (2 * eps)).T
     ev = np.linalg.eigvals(jac)
     scale = np.maximum(np.max(np.abs(ev), axis=1), 1e-300)
     return float(np.mean(np.max(np.abs(ev.imag), axis=1) > 1e-3 * scale))

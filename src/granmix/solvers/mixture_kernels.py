@@ -374,12 +374,20 @@ def _factor_n(lower, diag, upper, gh, inv, piv, x, pl):
                 if i == k:
                     v += 1.0
                 w[i, k] = v
-        if c > 0:  # - L_c X_{c-1}, with L_c = -gh lower_c
+        if c > 0:  # - L_c X_{c-1}, with L_c = -gh lower_c (two j a pass, the same sums)
+            xp = x[c - 1]
             for i in range(m):
-                for j in range(m):
-                    lij = gh * lower[c, i, j]
+                j = 0
+                while j + 2 <= m:
+                    l0 = gh * lower[c, i, j]
+                    l1 = gh * lower[c, i, j + 1]
                     for k in range(m):
-                        w[i, k] += lij * x[c - 1, j, k]
+                        w[i, k] = (w[i, k] + l0 * xp[j, k]) + l1 * xp[j + 1, k]
+                    j += 2
+                if j < m:
+                    l0 = gh * lower[c, i, j]
+                    for k in range(m):
+                        w[i, k] += l0 * xp[j, k]
         for col in range(m):  # LU with partial pivoting
             p = col
             big = abs(w[col, col])
@@ -429,10 +437,18 @@ def _factor_n(lower, diag, upper, gh, inv, piv, x, pl):
             for i in range(m):
                 for k in range(m):
                     xc[i, k] = 0.0
-                for j in range(m):
-                    eij = -gh * e[i, j]
+                uc = upper[c]
+                j = 0
+                while j + 2 <= m:  # two j a pass, the same sums
+                    e0 = -gh * e[i, j]
+                    e1 = -gh * e[i, j + 1]
                     for k in range(m):
-                        xc[i, k] += eij * upper[c, j, k]
+                        xc[i, k] = (xc[i, k] + e0 * uc[j, k]) + e1 * uc[j + 1, k]
+                    j += 2
+                if j < m:
+                    e0 = -gh * e[i, j]
+                    for k in range(m):
+                        xc[i, k] += e0 * uc[j, k]
         else:  # no block above the last cell (its slot held the pivot's LU)
             for i in range(m):
                 for k in range(m):
@@ -616,7 +632,29 @@ def _keep(states, idx, count, stride, nbuf, n_steps, y):
             count = nbuf // 2
             stride *= 2
         if n_steps % stride == 0:
-            states[count] = y
+            states[count, : y.shape[0]] = y
             idx[count] = n_steps
             count += 1
     return count, stride
+
+
+@nb.njit(cache=True, nogil=True)
+def _compact(states, keep):
+    """Move the saved states ``keep`` (increasing row indices) to the buffer's first rows, in
+    place, and complete each with the last species, 1 - sum of the others (summed in species
+    order, as numpy sums over that axis). ``states`` (rows, N, nz): the loops fill rows :N-1."""
+    m = states.shape[1] - 1
+    nz = states.shape[2]
+    for q in range(keep.size):
+        src = keep[q]  # >= q: a row is read before it is overwritten
+        if src != q:
+            for i in range(m):
+                for c in range(nz):
+                    states[q, i, c] = states[src, i, c]
+        for c in range(nz):
+            states[q, m, c] = 0.0
+        for i in range(m):
+            for c in range(nz):
+                states[q, m, c] += states[q, i, c]
+        for c in range(nz):
+            states[q, m, c] = 1.0 - states[q, m, c]

@@ -78,6 +78,9 @@ __all__ = [
 _D = 1.0 / (2.0 + math.sqrt(2.0))
 _E32 = 6.0 + math.sqrt(2.0)
 
+#: the largest phi a single run keeps as a view of the loop's state buffer [bytes]
+_VIEW_BYTES = 64 * 2**20
+
 #: bound on the raw state buffers of one batch chunk, all threads together [bytes]
 _CHUNK_BYTES = 64 * 2**20
 
@@ -556,13 +559,15 @@ def _trajectory(
     """The trajectory of a compiled loop's output: the kept states thinned to ``n_out`` and
     completed with the last species in place in the loop's buffer (one pass, no temporaries);
     ``copy=False``: phi is a view of that buffer (no new array: a fresh one cost ~3 ms of page
-    faults a ten-species run at nz = 250; the buffer is at most about twice phi)."""
+    faults a ten-species run at nz = 250; the buffer is at most about twice phi), unless phi
+    exceeds :data:`_VIEW_BYTES`: a large run's phi is copied, so that it does not hold twice
+    its memory for as long as it is kept."""
     code, n_steps, n_rhs, n_jac, t, steps, states, idx = out
     status, message = _message(int(code), float(t), solver)
     keep = _thin(len(idx), solver.n_out)
     _compact(states, keep)
     phi = states[: keep.size]
-    if copy:
+    if copy or phi.nbytes > _VIEW_BYTES:
         phi = phi.copy()
     return MixtureTrajectory(
         t=steps[idx[keep], 0],

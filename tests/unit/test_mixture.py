@@ -298,3 +298,17 @@ def test_a_closure_written_elsewhere_plugs_in_through_the_shared_interface():
     z = run.grid.centres
     heavy, light = (np.sum(z * run.phi_final[i]) / np.sum(run.phi_final[i]) for i in (1, 0))
     assert heavy < light
+
+
+def test_a_large_single_run_copies_its_phi_out_of_the_loop_buffer(monkeypatch):
+    """Below _VIEW_BYTES phi is a view of the compiled loop's state buffer (no new array); above,
+    a copy (the buffer is up to twice phi); the values are the same."""
+    import granmix.solvers.mixture_compiled as mc
+    from granmix import Mixture, simulate_mixture
+
+    mix = Mixture([80e-6, 100e-6, 140e-6], [0.3, 0.3, 0.4])
+    view = simulate_mixture(mixture=mix, nz=40).phi
+    monkeypatch.setattr(mc, "_VIEW_BYTES", 0)
+    copied = simulate_mixture(mixture=mix, nz=40).phi
+    assert view.base is not None and copied.base is None
+    np.testing.assert_array_equal(view, copied)

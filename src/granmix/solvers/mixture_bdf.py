@@ -28,7 +28,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .mixture_kernels import _ev, _factor, _fp_mode, _keep, _observe, _record, _solve
+from .mixture_kernels import _begin, _ev, _factor, _fp_mode, _keep, _observe, _record, _solve
 from .mixture_kernels import _work_nb as _work
 
 __all__: list[str] = []
@@ -241,15 +241,8 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     scale, psi, d = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
     f, r, dy = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
     newton_tol = max(10.0 * np.finfo(np.float64).eps / rtol, min(0.03, rtol**0.5))
-    cap = 1024
-    steps = np.empty((cap, 3))
-    nbuf = 2 * max(n_keep, 2)
-    idx = np.empty(nbuf + 1, dtype=np.int64)
     _ev(y, mod, True, f, jac[0], jac[1], jac[2], work)
-    s, ds = _observe(y, f, K, sigma)
-    steps[0, 0], steps[0, 1], steps[0, 2] = 0.0, s, ds
-    states[0, :m] = y
-    idx[0] = 0
+    steps, cap, nbuf, idx = _begin(y, f, K, sigma, states, n_keep)
     count, stride = 1, 1
     t, h = 0.0, 1e-7 / fast
     D[0] = y

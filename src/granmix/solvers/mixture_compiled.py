@@ -54,6 +54,7 @@ from .base import Array, Solver
 from .mixture import MixtureTrajectory, Observe, _thin
 from .mixture_bdf import _fixed_ndf, _integrate_bdf
 from .mixture_kernels import (
+    _begin,
     _compact,
     _ev,
     _factor,
@@ -261,15 +262,8 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
     fac = _factors(m, nz)
     expo = -1.0 / 4.0 if order4 else -1.0 / 3.0
     e_row = 5 if order4 else 2
-    cap = 1024
-    steps = np.empty((cap, 3))
-    nbuf = 2 * max(n_keep, 2)
-    idx = np.empty(nbuf + 1, dtype=np.int64)
     _ev(y, mod, True, f0, jac[0], jac[1], jac[2], work)
-    s, ds = _observe(y, f0, K, sigma)
-    steps[0, 0], steps[0, 1], steps[0, 2] = 0.0, s, ds
-    states[0, :m] = y
-    idx[0] = 0
+    steps, cap, nbuf, idx = _begin(y, f0, K, sigma, states, n_keep)
     count, stride = 1, 1
     t, h = 0.0, 1e-7 / fast
     n_steps, n_rhs, n_jac = 0, 1, 1

@@ -607,6 +607,21 @@ def _ev(y, mod, want_jac, rhs, lower, diag, upper, work):
 
 
 @nb.njit(cache=True, nogil=True)
+def _begin(y, f, K, sigma, states, n_keep):
+    """The step record and the saved-state buffer of a time loop, holding the start y (with f =
+    its rhs): returns (steps, cap, nbuf, idx), the record's row 0 and the buffer's row 0 set."""
+    cap = 1024
+    steps = np.empty((cap, 3))
+    nbuf = 2 * max(n_keep, 2)
+    idx = np.empty(nbuf + 1, dtype=np.int64)
+    s, ds = _observe(y, f, K, sigma)
+    steps[0, 0], steps[0, 1], steps[0, 2] = 0.0, s, ds
+    states[0, : y.shape[0]] = y
+    idx[0] = 0
+    return steps, cap, nbuf, idx
+
+
+@nb.njit(cache=True, nogil=True)
 def _record(steps, cap, n_steps, t, s, ds):
     """Write (t, S, dS/dt_D) as row ``n_steps`` of the step record, doubling it when full;
     returns (steps, cap)."""

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .mixture_kernels import _begin, _ev, _factor, _fp_mode, _keep, _observe, _record, _solve
+from .mixture_kernels import _begin, _end, _ev, _factor, _fp_mode, _keep, _observe, _record, _solve
 from .mixture_kernels import _work_nb as _work
 
 __all__: list[str] = []
@@ -376,13 +376,9 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
         h *= factor
         _change_d(D, order, factor, ru, rm, um, dnew)
         n_equal = 0
-    if idx[count - 1] != n_steps:
-        states[count, :m] = y
-        idx[count] = n_steps
-        count += 1
-    out_steps = steps[: n_steps + 1].copy()
+    out_steps, out_states, out_idx = _end(states, idx, count, steps, n_steps, y)
     _fp_mode(fp_saved)
-    return code, n_steps, n_rhs, n_jac, t, out_steps, states[:count], idx[:count].copy()
+    return code, n_steps, n_rhs, n_jac, t, out_steps, out_states, out_idx
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

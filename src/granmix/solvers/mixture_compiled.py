@@ -56,6 +56,7 @@ from .mixture_bdf import _fixed_ndf, _integrate_bdf
 from .mixture_kernels import (
     _begin,
     _compact,
+    _end,
     _ev,
     _factor,
     _fp_mode,
@@ -325,13 +326,9 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
             code = 5 if to_steady else 1
             break
         h *= min(5.0, 0.8 * max(err, 1e-12) ** expo)
-    if idx[count - 1] != n_steps:
-        states[count, :m] = y
-        idx[count] = n_steps
-        count += 1
-    out_steps = steps[: n_steps + 1].copy()
+    out_steps, out_states, out_idx = _end(states, idx, count, steps, n_steps, y)
     _fp_mode(fp_saved)
-    return code, n_steps, n_rhs, n_jac, t, out_steps, states[:count], idx[:count].copy()
+    return code, n_steps, n_rhs, n_jac, t, out_steps, out_states, out_idx
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

@@ -622,6 +622,17 @@ def _begin(y, f, K, sigma, states, n_keep):
 
 
 @nb.njit(cache=True, nogil=True)
+def _end(states, idx, count, steps, n_steps, y):
+    """A time loop's outputs: the final state y kept (unless it already is), the step record
+    cut to its rows; returns (steps, states, idx)."""
+    if idx[count - 1] != n_steps:
+        states[count, : y.shape[0]] = y
+        idx[count] = n_steps
+        count += 1
+    return steps[: n_steps + 1].copy(), states[:count], idx[:count].copy()
+
+
+@nb.njit(cache=True, nogil=True)
 def _record(steps, cap, n_steps, t, s, ds):
     """Write (t, S, dS/dt_D) as row ``n_steps`` of the step record, doubling it when full;
     returns (steps, cap)."""

@@ -134,8 +134,16 @@ def test_the_shares_must_match_the_children(tmp_path):
 
 def test_split_processes_follows_the_limit():
     assert split_processes(1) == 0
-    assert split_processes(0) == 0
     assert split_processes(None) in (0, split.CHILDREN)
+    assert split_processes(2) == split_processes(None)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, "2", True, float("nan")])
+def test_a_bad_process_count_is_one_clear_error(bad):
+    from granmix.params import ParameterError
+
+    with pytest.raises(ParameterError, match="processes"):
+        split_processes(bad)
 
 
 @needs_fork

@@ -45,6 +45,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from ..params import ParameterError, whole_number
+
 __all__ = ["ForkedDrawers", "split_processes", "CHILD_TIMEOUT"]
 
 #: how long the caller waits for a child's answer once it has sent the work [s]; then it stops
@@ -85,7 +87,8 @@ def split_processes(requested: int | None = None) -> int:
     Parameters
     ----------
     requested : int or None
-        The caller's limit on processes (e.g. a job's ``workers``); None for no limit.
+        The caller's limit on processes (e.g. a job's ``workers``), a whole number >= 1; None
+        for no limit. Anything else raises :class:`~granmix.params.ParameterError`.
 
     Returns
     -------
@@ -94,8 +97,12 @@ def split_processes(requested: int | None = None) -> int:
         two CPUs and ``requested`` is None or at least 2; otherwise 0 (everything runs in the
         caller).
     """
-    if requested is not None and requested < 2:
-        return 0
+    if requested is not None:
+        requested = whole_number("processes", requested)
+        if requested < 1:
+            raise ParameterError(f"processes={requested} is outside the accepted range [1, inf)")
+        if requested < 2:
+            return 0
     if not sys.platform.startswith("linux"):
         return 0
     if "fork" not in multiprocessing.get_all_start_methods():

@@ -7,6 +7,7 @@ is computed or written; a solver failure with one line and exit code 1, and no o
 
 from __future__ import annotations
 
+import gc
 import sys
 from pathlib import Path
 from typing import Any
@@ -715,7 +716,18 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(143)
     finally:
         restore()
+        if argv is None:  # the process's own command line: it exits next
+            _before_exit()
     sys.exit(rc if isinstance(rc, int) else 0)
+
+
+def _before_exit() -> None:
+    """Freeze the garbage collector's objects before the interpreter exits: its last full
+    collection would walk the whole heap (numpy, xarray, numba and matplotlib: measured 0.25 s
+    after ``granmix reproduce`` draws the figures, 0.03 s frozen), and everything the command
+    wrote is closed by now. Objects are still deallocated and ``atexit`` handlers still run;
+    only cyclic garbage is left to the operating system."""
+    gc.freeze()
 
 
 if __name__ == "__main__":  # pragma: no cover

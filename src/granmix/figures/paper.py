@@ -11,7 +11,7 @@ import contextlib
 import io
 import os
 import pathlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from functools import partial
 from typing import Any
 
@@ -30,7 +30,6 @@ from granmix.diagnostics import power_law_fit  # noqa: E402
 from granmix.figures.files import FigureTask  # noqa: E402
 from granmix.figures.paper_split import FIGURES, start_figures  # noqa: E402
 from granmix.figures.split import ForkedDrawers  # noqa: E402
-from granmix.figures.text_cache import shared_mathtext  # noqa: E402
 
 __all__ = ["make_figures", "draw_figures"]
 
@@ -383,13 +382,9 @@ def _fig5(study: xr.Dataset) -> Figure:
 _MAKERS = {"fig2": _fig2, "fig3": _fig3, "fig4": _fig4, "fig5": _fig5}
 
 
-@contextlib.contextmanager
-def _style() -> Iterator[None]:
-    """The text sizes and mathtext fonts of every figure here, and one cache of parsed
-    mathtext for all of them (:func:`~granmix.figures.text_cache.shared_mathtext`)."""
-    rc = plt.rc_context({"font.size": 10, "axes.labelsize": 10, "mathtext.fontset": "dejavusans"})
-    with rc, shared_mathtext():
-        yield
+def _style() -> contextlib.AbstractContextManager[None]:
+    """The text sizes and mathtext fonts of every figure here."""
+    return plt.rc_context({"font.size": 10, "axes.labelsize": 10, "mathtext.fontset": "dejavusans"})
 
 
 def warm_up() -> None:

@@ -84,7 +84,7 @@ def _work(m, n, nz):
     return (np.empty(n), np.empty(m), np.empty((m, n)), np.empty(m), np.empty((m, n)),
             np.empty(n + 1), np.empty(n + 1), np.empty((m, n)),
             np.empty((n, nf)), np.empty((m, nf)), np.empty((4, nf)), np.empty((n + 1, nf)),
-            np.empty((n + 1, nf)))  # fmt: skip
+            np.empty((n + 1, nf)), np.empty((m, nf)))  # fmt: skip
 
 
 _work_nb = nb.njit(cache=True, nogil=True)(_work)
@@ -273,13 +273,55 @@ def _eval(
                 lower[b, i, k] = -ga * inv
 
 
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def _pair_sums(G, H, pairs, span_inv, dlo, fphi, c0, c1, bs):
+    """bs[i, f] = sum_j (G_ij + H_ij chi_ij) phi_j at every face for the interpolated weights
+    (the prefix sums c0, c1 of :func:`_rhs_faces`), over the pairs i < j: chi_ij = chi_ji (the
+    pair's sorted positions, 1/(d_hi - d_lo) and d_lo are symmetric), so each is computed once
+    for both rows, and each row still adds its terms in the order j = 0 .. N-1, the same sums
+    as one row at a time. A pair (i, j) whose G_ij and H_ij are zero adds nothing to row i."""
+    m, nf = bs.shape
+    n = m + 1
+    for i in range(m):
+        for f in range(nf):
+            bs[i, f] = 0.0
+    for i in range(m):
+        # terms j < i were added by the earlier rows' pairs; j = i, then j > i here
+        for j in range(i, n):
+            g, hh = G[i, j], H[i, j]
+            gt, ht = (G[j, i], H[j, i]) if i < j < m else (0.0, 0.0)
+            own = g != 0.0 or hh != 0.0
+            other = gt != 0.0 or ht != 0.0
+            if not (own or other):
+                continue
+            # g + hh chi is g exactly where hh = 0 (chi is finite), so one loop serves both
+            lo, h1 = pairs[i, j, 0], pairs[i, j, 1]
+            dl, si = dlo[i, j], span_inv[i, j]
+            if own and other:
+                for f in range(nf):
+                    mid = (c1[h1, f] - c1[lo, f]) - dl * (c0[h1, f] - c0[lo, f])
+                    chi = mid * si + (c0[n, f] - c0[h1, f])
+                    bs[i, f] += (g + hh * chi) * fphi[j, f]
+                    bs[j, f] += (gt + ht * chi) * fphi[i, f]
+            elif own:
+                for f in range(nf):
+                    mid = (c1[h1, f] - c1[lo, f]) - dl * (c0[h1, f] - c0[lo, f])
+                    chi = mid * si + (c0[n, f] - c0[h1, f])
+                    bs[i, f] += (g + hh * chi) * fphi[j, f]
+            else:
+                for f in range(nf):
+                    mid = (c1[h1, f] - c1[lo, f]) - dl * (c0[h1, f] - c0[lo, f])
+                    chi = mid * si + (c0[n, f] - c0[h1, f])
+                    bs[j, f] += (gt + ht * chi) * fphi[i, f]
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _rhs_faces(y, d, F, alpha, G, H, W, has_h, interp, order, pairs, span_inv, dlo, dsh, Dz,  # noqa: PLR0913
                beta, s_scale, d_ref, dz, rhs, work):  # fmt: skip
     """The rhs of :func:`_eval` (the same fluxes, without the Jacobian) with the faces as the
     innermost loop: every sum over species runs over whole rows of faces, which the compiler
     vectorises (measured at nz = 250: ten species 71 -> 28 us, three 5.5 -> 2.6 us)."""
-    fphi, fgrad, aux, c0, c1 = work[8:]
+    fphi, fgrad, aux, c0, c1, bs = work[8:]
     m, nz = y.shape
     n = m + 1
     nf = nz - 1
@@ -312,30 +354,29 @@ def _rhs_faces(y, d, F, alpha, G, H, W, has_h, interp, order, pairs, span_inv, d
                 v = fphi[k, f]
                 c0[p + 1, f] = c0[p, f] + v
                 c1[p + 1, f] = c1[p, f] + v * sh
+    if has_h and interp:
+        _pair_sums(G, H, pairs, span_inv, dlo, fphi, c0, c1, bs)
     for i in range(m):
-        for f in range(nf):
-            bsum[f] = 0.0
-        for j in range(n):
-            g = G[i, j]
-            hh = H[i, j] if has_h else 0.0
-            if g == 0.0 and hh == 0.0:
-                continue
-            if hh == 0.0:
-                for f in range(nf):
-                    bsum[f] += g * fphi[j, f]
-            elif interp:
-                lo, h1 = pairs[i, j, 0], pairs[i, j, 1]
-                dl, si = dlo[i, j], span_inv[i, j]
-                for f in range(nf):
-                    mid = (c1[h1, f] - c1[lo, f]) - dl * (c0[h1, f] - c0[lo, f])
-                    chi = mid * si + (c0[n, f] - c0[h1, f])
-                    bsum[f] += (g + hh * chi) * fphi[j, f]
-            else:
-                for f in range(nf):
-                    chi = 0.0
-                    for k in range(n):
-                        chi += W[i, j, k] * fphi[k, f]
-                    bsum[f] += (g + hh * chi) * fphi[j, f]
+        if has_h and interp:
+            bsum = bs[i]
+        else:
+            bsum = aux[1]
+            for f in range(nf):
+                bsum[f] = 0.0
+            for j in range(n):
+                g = G[i, j]
+                hh = H[i, j] if has_h else 0.0
+                if g == 0.0 and hh == 0.0:
+                    continue
+                if hh == 0.0:
+                    for f in range(nf):
+                        bsum[f] += g * fphi[j, f]
+                else:
+                    for f in range(nf):
+                        chi = 0.0
+                        for k in range(n):
+                            chi += W[i, j, k] * fphi[k, f]
+                        bsum[f] += (g + hh * chi) * fphi[j, f]
         prev = 0.0
         for f in range(nf):
             q = (fa[f] * bsum[f] * fphi[i, f] + dcoef[f] * fgrad[i, f]) * inv
@@ -456,33 +497,55 @@ def _factor_n(lower, diag, upper, gh, inv, piv, x, pl):
     return True
 
 
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def _matvec(a, v, init, sign, out):
+    """out[i] = init[i] + sum_j a[i, j] (sign v[j]), the sum over j in order, four rows at a
+    time (each v[j] loaded once for four rows: the solves are bound by loads). ``out`` may be
+    ``init``: a row is read before it is written."""
+    m = a.shape[0]
+    i = 0
+    while i + 4 <= m:
+        a0, a1, a2, a3 = init[i], init[i + 1], init[i + 2], init[i + 3]
+        for j in range(m):
+            vj = sign * v[j]
+            a0 += a[i, j] * vj
+            a1 += a[i + 1, j] * vj
+            a2 += a[i + 2, j] * vj
+            a3 += a[i + 3, j] * vj
+        out[i], out[i + 1], out[i + 2], out[i + 3] = a0, a1, a2, a3
+        i += 4
+    while i < m:
+        acc = init[i]
+        for j in range(m):
+            acc += a[i, j] * (sign * v[j])
+        out[i] = acc
+        i += 1
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _solve_n(inv, pl, x, r, out, zc):
     """out (N-1, nz) = M^-1 r with the factors of :func:`_factor_n` (``zc`` (nz, N-1): work):
-    z_c = inv_c (r_c + pl_c z_{c-1}) down, out_c = z_c - X_c out_{c+1} up."""
+    z_c = inv_c (r_c + pl_c z_{c-1}) down, out_c = z_c - X_c out_{c+1} up (:func:`_matvec`;
+    sign -1 is exact, so each value is the same sum, in the same order, as a plain loop's)."""
     m, nz = r.shape
-    t = np.empty(m)
+    t, rc, zero, ob = np.empty(m), np.empty(m), np.zeros(m), np.empty(m)
     for c in range(nz):
         for i in range(m):
-            acc = r[i, c]
-            if c > 0:
-                for j in range(m):
-                    acc += pl[c, i, j] * zc[c - 1, j]
-            t[i] = acc
-        z = zc[c]
-        for i in range(m):
-            acc = 0.0
-            for j in range(m):
-                acc += inv[c, i, j] * t[j]
-            z[i] = acc
+            rc[i] = r[i, c]
+        if c > 0:
+            _matvec(pl[c], zc[c - 1], rc, 1.0, t)
+        else:
+            t[:] = rc
+        _matvec(inv[c], t, zero, 1.0, zc[c])
     for i in range(m):
         out[i, nz - 1] = zc[nz - 1, i]
     for c in range(nz - 2, -1, -1):
         for i in range(m):
-            acc = zc[c, i]
-            for j in range(m):
-                acc -= x[c, i, j] * out[j, c + 1]
-            out[i, c] = acc
+            ob[i] = out[i, c + 1]
+        z = zc[c]
+        _matvec(x[c], ob, z, -1.0, z)
+        for i in range(m):
+            out[i, c] = z[i]
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

@@ -92,17 +92,28 @@ def _change_d(D, order, factor, ru, rm, um, new):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _norm(x, scale):
-    """The RMS norm of x / scale over every value (one serial sum: the step control's decisions
-    are kept bit for bit; four interleaved partial sums moved the ten-bin run's states by 2e-10
-    for no measurable gain)."""
-    m, nz = x.shape
-    acc = 0.0
-    for i in range(m):
-        for c in range(nz):
-            v = x[i, c] / scale[i, c]
-            acc += v * v
-    return np.sqrt(acc / (m * nz))
+def _norm(x, wt):
+    """The RMS norm of x wt over every value (``wt`` = 1 / (atol + rtol ``|y|``), the
+    reciprocal error scale, set once a step: each norm is then multiplications, with no
+    division), summed in four interleaved partial sums (the step control's norm is about 1, so
+    the order of the sums moves it by round-off only)."""
+    v, w = x.reshape(-1), wt.reshape(-1)
+    n = v.size
+    a0 = a1 = a2 = a3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        e0, e1 = v[k] * w[k], v[k + 1] * w[k + 1]
+        e2, e3 = v[k + 2] * w[k + 2], v[k + 3] * w[k + 3]
+        a0 += e0 * e0
+        a1 += e1 * e1
+        a2 += e2 * e2
+        a3 += e3 * e3
+        k += 4
+    while k < n:
+        e0 = v[k] * w[k]
+        a0 += e0 * e0
+        k += 1
+    return np.sqrt(((a0 + a1) + (a2 + a3)) / n)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -146,9 +157,9 @@ def _max_change(a, b):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _predict(D, order, a_k, rtol, atol, y_pred, psi, scale):
+def _predict(D, order, a_k, rtol, atol, y_pred, psi, wt):
     """The predictor y_p = sum_{j<=k} D_j, psi = sum_{j=1}^k gamma_j D_j / alpha_k and the
-    error scale atol + rtol ``|y_p|``."""
+    reciprocal error scale wt = 1 / (atol + rtol ``|y_p|``)."""
     m, nz = y_pred.shape
     for i in range(m):  # one species row at a time, one difference at a time (vectorised)
         for c in range(nz):
@@ -161,11 +172,11 @@ def _predict(D, order, a_k, rtol, atol, y_pred, psi, scale):
                 y_pred[i, c] += v
                 psi[i, c] += g * v
         for c in range(nz):
-            scale[i, c] = atol + rtol * abs(y_pred[i, c])
+            wt[i, c] = 1.0 / (atol + rtol * abs(y_pred[i, c]))
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _newton(mod, y_pred, psi, cc, scale, tol, maxiter, fac, jac, work, y, d, f, r, dy):
+def _newton(mod, y_pred, psi, cc, wt, tol, maxiter, fac, jac, work, y, d, f, r, dy):
     """Modified Newton on c f(y) - psi - d = 0, d = y - y_p, from y = y_p with the factors
     ``fac`` of M (scipy's ``solve_bdf_system``): stops when the correction's norm, extrapolated
     with the observed rate, is under ``tol``; gives up on a rate >= 1, a rate too slow to get
@@ -188,7 +199,7 @@ def _newton(mod, y_pred, psi, cc, scale, tol, maxiter, fac, jac, work, y, d, f, 
         if not _finite(r):
             return False, n_iter, n_iter
         _solve(lu, pl, x, r, dy, zc)
-        dy_norm = _norm(dy, scale)
+        dy_norm = _norm(dy, wt)
         rate = dy_norm / dy_old if dy_old > 0.0 else -1.0
         if rate >= 0.0 and (rate >= 1.0 or rate ** (maxiter - k) / (1.0 - rate) * dy_norm > tol):
             return False, n_iter, n_iter
@@ -238,7 +249,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     dnew = np.empty((_MAX_ORDER + 1, m, nz))
     y = y0.copy()
     y_pred, y_new = np.empty((m, nz)), np.empty((m, nz))
-    scale, psi, d = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
+    wt, psi, d = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
     f, r, dy = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
     newton_tol = max(10.0 * np.finfo(np.float64).eps / rtol, min(0.03, rtol**0.5))
     _ev(y, mod, True, f, jac[0], jac[1], jac[2], work)
@@ -283,7 +294,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             h = t_new - t
             a_k = _ALPHA[order]
             cc = h / a_k
-            _predict(D, order, a_k, rtol, atol, y_pred, psi, scale)
+            _predict(D, order, a_k, rtol, atol, y_pred, psi, wt)
             if have_lu and abs(cc / c_lu - 1.0) > _DGMAX:
                 have_lu = False
             converged = False
@@ -293,7 +304,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
                         break
                     have_lu = True
                     c_lu = cc
-                converged, n_iter, n_ev = _newton(mod, y_pred, psi, cc, scale, newton_tol,
+                converged, n_iter, n_ev = _newton(mod, y_pred, psi, cc, wt, newton_tol,
                                                   _NEWTON_MAXITER, fac, jac, work, y_new, d, f,
                                                   r, dy)  # fmt: skip
                 n_rhs += n_ev
@@ -312,9 +323,9 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
                 continue
             for i in range(m):
                 for c in range(nz):
-                    scale[i, c] = atol + rtol * abs(y_new[i, c])
+                    wt[i, c] = 1.0 / (atol + rtol * abs(y_new[i, c]))
                     dy[i, c] = _ERROR_CONST[order] * d[i, c]
-            err = _norm(dy, scale)
+            err = _norm(dy, wt)
             if err > 1.0:
                 safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
                 factor = max(_MIN_FACTOR, safety * err ** (-1.0 / (order + 1)))
@@ -358,13 +369,13 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             for i in range(m):
                 for c in range(nz):
                     dy[i, c] = _ERROR_CONST[order - 1] * D[order, i, c]
-            e_m = _norm(dy, scale)
+            e_m = _norm(dy, wt)
         e_p = np.inf
         if order < _MAX_ORDER:
             for i in range(m):
                 for c in range(nz):
                     dy[i, c] = _ERROR_CONST[order + 1] * D[order + 2, i, c]
-            e_p = _norm(dy, scale)
+            e_p = _norm(dy, wt)
         best, delta = 0.0, 0
         for q in range(3):
             e = e_m if q == 0 else (err if q == 1 else e_p)
@@ -401,13 +412,13 @@ def _fixed_ndf(history, mod, h, n_steps, order):
             tmp[q] = tmp[q] - tmp[q - 1]
         D[j] = tmp[k - 1]
     y_pred, y, d = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
-    psi, scale = np.empty((m, nz)), np.ones((m, nz))
+    psi, wt = np.empty((m, nz)), np.ones((m, nz))
     f, r, dy = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
     cc = h / _ALPHA[order]
     for _ in range(n_steps):
-        _predict(D, order, _ALPHA[order], 0.0, 1.0, y_pred, psi, scale)
+        _predict(D, order, _ALPHA[order], 0.0, 1.0, y_pred, psi, wt)
         _ev(y_pred, mod, True, f, jac[0], jac[1], jac[2], work)
         _factor(jac[0], jac[1], jac[2], cc, lu, piv, x, pl)
-        _newton(mod, y_pred, psi, cc, scale, 1e-14, 50, fac, jac, work, y, d, f, r, dy)
+        _newton(mod, y_pred, psi, cc, wt, 1e-14, 50, fac, jac, work, y, d, f, r, dy)
         _advance(D, order, d)
     return D[0].copy()

@@ -637,23 +637,32 @@ def _solve(lu, pl, x, r, out, zc):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _observe(y, f, K, sigma):
-    """(S, dS/dt_D) of the full state (the last species 1 - sum y, its rate - sum f)."""
+    """(S, dS/dt_D) of the full state (the last species 1 - sum y, its rate - sum f): each
+    cell's sums over the species first, then the cells' into two partial sums each (even and
+    odd cells), so that the additions are not one chain of N nz dependent steps."""
     m, nz = y.shape
-    var = 0.0
-    ds = 0.0
+    var0 = var1 = ds0 = ds1 = 0.0
     for c in range(nz):
         last = 1.0
         rate = 0.0
+        v = 0.0
+        q = 0.0
         for i in range(m):
             dev = y[i, c] - K[i]
-            var += dev * dev
-            ds += dev * f[i, c]
+            v += dev * dev
+            q += dev * f[i, c]
             last -= y[i, c]
             rate -= f[i, c]
         dev = last - K[m]
-        var += dev * dev
-        ds += dev * rate
-    return var / nz / sigma, 2.0 * ds / nz / sigma
+        v += dev * dev
+        q += dev * rate
+        if c % 2 == 0:
+            var0 += v
+            ds0 += q
+        else:
+            var1 += v
+            ds1 += q
+    return (var0 + var1) / nz / sigma, 2.0 * (ds0 + ds1) / nz / sigma
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

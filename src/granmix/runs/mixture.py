@@ -19,7 +19,6 @@ import dataclasses
 import math
 import warnings
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -307,13 +306,14 @@ def simulate_mixture(
     """
     case = _prepare(params, mixture, ic, nz, method, t_end, solver, shear_profile, closure, False)
     if _uses_compiled(case):
-        # the ill-posedness check (numpy, ~4 ms for ten species) runs in a second thread while
-        # the compiled loop (which releases the GIL) runs in its own: on a second core it
-        # costs no wall time; its warning is given when both are done
-        with ThreadPoolExecutor(1, thread_name_prefix="granmix-check") as pool:
-            bad = pool.submit(_ill_posed, case.model)
-            traj = integrate_mixture_compiled(case.model, case.phi0, case.solver, None, case.t_diff)
-            _warn_ill_posed(case.model, bad.result())
+        # the ill-posedness check (numpy, ~4 ms for ten species) runs in this thread while the
+        # compiled loop (which releases the GIL) runs in its own: on a second core it costs no
+        # wall time; its warning is given when both are done
+        bad: list[float] = []
+        check = lambda: bad.append(_ill_posed(case.model))  # noqa: E731
+        traj = integrate_mixture_compiled(case.model, case.phi0, case.solver, None, case.t_diff,
+                                          meanwhile=check)  # fmt: skip
+        _warn_ill_posed(case.model, bad[0])
     else:
         _warn_ill_posed(case.model, _ill_posed(case.model))
         traj = _integrate_scipy(case)

@@ -402,19 +402,30 @@ def _control() -> Array:
     return np.zeros(3)
 
 
-def _cancellable(tasks: Sequence[Callable[[], _R]], ctls: Sequence[Array]) -> list[_R]:
+def _cancellable(
+    tasks: Sequence[Callable[[], _R]],
+    ctls: Sequence[Array],
+    meanwhile: Callable[[], object] | None = None,
+) -> list[_R]:
     """Run each task in a worker thread (the compiled loops release the GIL) while the main
     thread waits in short slices, so that its signal handlers run (SIGTERM raises
-    :class:`~granmix._signals.Terminated`, Ctrl-C KeyboardInterrupt). On any exception there,
-    or in a task, every control's :data:`_CANCEL` is set, the workers (which stop within a step)
-    are joined, and the exception is re-raised. Outside the main thread (no signal can reach
-    it) a single task runs in the caller's thread."""
+    :class:`~granmix._signals.Terminated`, Ctrl-C KeyboardInterrupt). ``meanwhile`` (Python
+    work of the caller's) runs in the main thread once the workers are started: started
+    before them in a thread of its own, it held the GIL while they started (up to the 5 ms
+    switch interval each). On any exception there, or in a task, every control's
+    :data:`_CANCEL` is set, the workers (which stop within a step) are joined, and the
+    exception is re-raised. Outside the main thread (no signal can reach it) a single task
+    runs in the caller's thread, after ``meanwhile``."""
     if len(tasks) == 1 and threading.current_thread() is not threading.main_thread():
+        if meanwhile is not None:
+            meanwhile()
         return [tasks[0]()]
     pool = ThreadPoolExecutor(len(tasks), thread_name_prefix="granmix-mixture")
     futs: list[Future[_R]] = []
     try:
         futs = [pool.submit(task) for task in tasks]
+        if meanwhile is not None:
+            meanwhile()
         pending = set(futs)
         while pending:
             done, pending = wait(pending, timeout=_POLL, return_when=FIRST_EXCEPTION)
@@ -645,19 +656,21 @@ def integrate_mixture_batch(
     return trajs
 
 
-def integrate_mixture_compiled(
+def integrate_mixture_compiled(  # noqa: PLR0913
     model: MixtureModel,
     phi0: Array,
     solver: Solver,
     observe: Observe | None = None,
     t_end: float | None = None,
     scheme: int | None = None,
+    meanwhile: Callable[[], object] | None = None,
 ) -> MixtureTrajectory:
     """Integrate from ``phi0`` (N, nz) to ``t_end`` (t_D) or to steady state with ``scheme``
     (as :func:`integrate_mixture_batch`), the whole loop in one compiled call (in a worker
     thread: a Ctrl-C or SIGTERM stops it within a step). S and dS/dt_D are the
     :mod:`granmix.mixture_diagnostics` formulas, computed in the loop (``observe`` is accepted
-    for the scipy loop's signature and not called)."""
+    for the scipy loop's signature and not called). ``meanwhile`` is called in this thread
+    while the loop runs (:func:`_cancellable`)."""
     start = time.perf_counter()
     kern = _bound(model, phi0)
     args = (
@@ -675,7 +688,7 @@ def integrate_mixture_compiled(
         task = partial(_integrate_bdf, *args, *opts, solver.n_out, ctl, states)
     else:
         task = partial(_integrate, *args, *opts, solver.n_out, code == RODAS4, ctl, states)
-    (out,) = _cancellable([task], [ctl])
+    (out,) = _cancellable([task], [ctl], meanwhile)
     return _trajectory(model, out, solver, time.perf_counter() - start, copy=False)
 
 

@@ -117,46 +117,6 @@ def _norm(x, wt):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _finite(x):
-    """Whether every value of the C-contiguous x is finite (four interleaved sums of x * 0, NaN
-    once any is not: the same answer in any order)."""
-    v = x.reshape(-1)
-    n = v.size
-    a0 = a1 = a2 = a3 = 0.0
-    k = 0
-    while k + 4 <= n:
-        a0 += v[k] * 0.0
-        a1 += v[k + 1] * 0.0
-        a2 += v[k + 2] * 0.0
-        a3 += v[k + 3] * 0.0
-        k += 4
-    while k < n:
-        a0 += v[k] * 0.0
-        k += 1
-    return np.isfinite(a0 + a1 + a2 + a3)
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _max_change(a, b):
-    """max ``|a - b|`` over every value (C-contiguous arrays of one shape; 0 for none), in four
-    interleaved partial maxima (the same answer in any order)."""
-    v, w = a.reshape(-1), b.reshape(-1)
-    n = v.size
-    a0 = a1 = a2 = a3 = 0.0
-    k = 0
-    while k + 4 <= n:
-        a0 = max(a0, abs(v[k] - w[k]))
-        a1 = max(a1, abs(v[k + 1] - w[k + 1]))
-        a2 = max(a2, abs(v[k + 2] - w[k + 2]))
-        a3 = max(a3, abs(v[k + 3] - w[k + 3]))
-        k += 4
-    while k < n:
-        a0 = max(a0, abs(v[k] - w[k]))
-        k += 1
-    return max(max(a0, a1), max(a2, a3))
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _predict(D, order, a_k, rtol, atol, y_pred, psi, wt):
     """The predictor y_p = sum_{j<=k} D_j, psi = sum_{j=1}^k gamma_j D_j / alpha_k and the
     reciprocal error scale wt = 1 / (atol + rtol ``|y_p|``)."""
@@ -193,10 +153,13 @@ def _newton(mod, y_pred, psi, cc, wt, tol, maxiter, fac, jac, work, y, d, f, r, 
     for k in range(maxiter):
         n_iter = k + 1
         _ev(y, mod, False, f, jac[0], jac[1], jac[2], work)
+        chk = 0.0  # NaN once any residual is not finite (as _finite, in the same pass)
         for i in range(m):
             for c in range(nz):
-                r[i, c] = cc * f[i, c] - psi[i, c] - d[i, c]
-        if not _finite(r):
+                v = cc * f[i, c] - psi[i, c] - d[i, c]
+                r[i, c] = v
+                chk += v * 0.0
+        if not np.isfinite(chk):
             return False, n_iter, n_iter
         _solve(lu, pl, x, r, dy, zc)
         dy_norm = _norm(dy, wt)
@@ -338,11 +301,13 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             code = 6 if ctl[0] != 0.0 else 3
             break
         ic = 1.0 / cc
+        big = 0.0  # max |y_new - y| (a maximum: the same in any order)
         for i in range(m):
             for c in range(nz):
                 # the corrector's own derivative, f(y_new) to the Newton tolerance
                 f[i, c] = (psi[i, c] + d[i, c]) * ic
-        secant = _max_change(y_new, y) / h * fast
+                big = max(big, abs(y_new[i, c] - y[i, c]))
+        secant = big / h * fast
         n_equal += 1
         t = t_new
         n_steps += 1

@@ -23,6 +23,7 @@ state is closed form, :mod:`granmix.exact.mixture_steady`), :attr:`~MixtureClosu
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import ClassVar, Protocol
@@ -62,7 +63,10 @@ def _points(phi: ArrayLike) -> tuple[Array, bool]:
 
 def mean_diameter(phi: ArrayLike, d: ArrayLike) -> Array:
     """dbar = sum_k phi_k d_k [m] (Section 2's dbar for N species); phi (N, ...)."""
-    return np.tensordot(np.asarray(d, dtype=float), np.asarray(phi, dtype=float), axes=(0, 0))
+    dd, x = np.asarray(d, dtype=float), np.asarray(phi, dtype=float)
+    if x.ndim <= 2:  # a point or (N, nz): one matrix-vector product (tensordot costs ~15 us more)
+        return dd @ x
+    return np.tensordot(dd, x, axes=(0, 0))
 
 
 def _ratio_and_sign(d: Array) -> tuple[Array, Array]:
@@ -70,6 +74,19 @@ def _ratio_and_sign(d: Array) -> tuple[Array, Array]:
     lo = np.minimum(d[:, None], d[None, :])
     hi = np.maximum(d[:, None], d[None, :])
     return hi / lo, np.sign(d[None, :] - d[:, None])
+
+
+@functools.lru_cache(maxsize=64)
+def _pair_tables(key: bytes) -> tuple[Array, Array, Array]:
+    """R_ij, sign(d_j - d_i) and :func:`large_weights` as (N N, N), read-only, for the diameters
+    whose float64 bytes are ``key``: they depend on the diameters alone, and a steady-state
+    shooting evaluates the rates thousands of times for one set."""
+    d = np.frombuffer(key, dtype=np.float64)
+    r, sign = _ratio_and_sign(d)
+    w = large_weights(d).reshape(d.size * d.size, d.size)
+    for a in (r, sign, w):
+        a.setflags(write=False)
+    return r, sign, w
 
 
 def large_weights(d: Array) -> Array:
@@ -214,12 +231,12 @@ class PairwiseTrewhela2021(MixtureClosure):
         self, phi: ArrayLike, d: ArrayLike, rho: ArrayLike, gdot: ArrayLike, p: ArrayLike, g: float
     ) -> Array:
         x, one = _points(phi)
-        dd = np.asarray(d, dtype=float)
+        dd = np.ascontiguousarray(d, dtype=float)
         n = dd.size
-        r, sign = _ratio_and_sign(dd)
+        r, sign, w = _pair_tables(dd.tobytes())
         pref = self.B * self.rho_star * g * np.asarray(gdot) * mean_diameter(x, dd) ** 2
         # the bracket of _bracket, formed in place on chi (one product for all pairs)
-        f = (large_weights(dd).reshape(n * n, n) @ x).reshape(n, n, -1)
+        f = (w @ x).reshape(n, n, -1)
         f *= (sign * self.E * (r - 1.0) ** 2)[:, :, None]
         f += (sign * (r - 1.0))[:, :, None]
         f *= pref / np.asarray(p)

@@ -312,3 +312,26 @@ def test_a_large_single_run_copies_its_phi_out_of_the_loop_buffer(monkeypatch):
     copied = simulate_mixture(mixture=mix, nz=40).phi
     assert view.base is not None and copied.base is None
     np.testing.assert_array_equal(view, copied)
+
+
+def test_cached_pair_tables_are_those_of_the_diameters_and_read_only():
+    from granmix.mixture_closures import _pair_tables, _ratio_and_sign, large_weights
+
+    for d in ([70e-6, 100e-6, 140e-6], [140e-6, 70e-6, 100e-6], [50e-6, 60e-6, 90e-6, 200e-6]):
+        dd = np.array(d)
+        r, sign, w = _pair_tables(dd.tobytes())
+        r0, s0 = _ratio_and_sign(dd)
+        assert np.array_equal(r, r0) and np.array_equal(sign, s0)
+        assert np.array_equal(w, large_weights(dd).reshape(dd.size**2, dd.size))
+        with pytest.raises(ValueError, match="read-only"):
+            w[0, 0] = 1.0
+
+
+def test_pair_rates_of_a_list_and_a_permuted_array_agree():
+    law = make_mixture_closure("trewhela2021", Parameters(), [0.2, 0.3, 0.5])
+    d = [70e-6, 100e-6, 140e-6]
+    phi = np.array([[0.2, 0.5], [0.3, 0.1], [0.5, 0.4]])
+    f = law.pair_rates(phi, d, [2500.0] * 3, 10.0, 1000.0, 9.81)
+    perm = [2, 0, 1]
+    fp = law.pair_rates(phi[perm], np.array(d)[perm], [2500.0] * 3, 10.0, 1000.0, 9.81)
+    assert np.allclose(fp, f[np.ix_(perm, perm)], rtol=1e-14, atol=0.0)

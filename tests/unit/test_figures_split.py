@@ -170,3 +170,23 @@ def test_a_large_share_does_not_wait_for_a_busy_child(tmp_path):
         got = drawers.collect()
     assert Path(got[1][0]).read_text().startswith("x" * 100)
     assert writer(got[1][0]) != PARENT  # the child read it after its nap and wrote it
+
+
+def write_freeze_count(path):
+    """A share: write how many objects the collector has frozen while it runs."""
+    import gc
+
+    Path(path).write_text(str(gc.get_freeze_count()))
+    return [Path(path)]
+
+
+@pytest.mark.parametrize("processes", [1, None])
+def test_the_callers_share_runs_with_its_heap_frozen_and_given_back_after(tmp_path, processes):
+    import gc
+
+    before = gc.get_freeze_count()
+    with ForkedDrawers((), processes=processes) as drawers:
+        shares = [(write_freeze_count, (tmp_path / f"{k}.txt",)) for k in range(drawers.size + 1)]
+        got = drawers.run(shares)
+        assert gc.get_freeze_count() == before
+    assert int(Path(got[0][0]).read_text()) > before  # the caller's objects, frozen

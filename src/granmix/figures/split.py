@@ -28,6 +28,7 @@ sees its pipe close, and exits.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import importlib
 import multiprocessing
@@ -37,7 +38,7 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 from multiprocessing.reduction import ForkingPickler
@@ -136,6 +137,20 @@ def _child_main(conn: Connection, warm: Sequence[str]) -> None:
         except (OSError, ValueError):
             pass
         sys.exit(1)
+
+
+@contextlib.contextmanager
+def _frozen_heap() -> Iterator[None]:
+    """The caller's objects frozen out of the garbage collector while it draws its share: the
+    figures allocate many short-lived objects, and each full collection they trigger would
+    otherwise walk the caller's whole heap (the job's arrays, xarray, dask, numba; measured:
+    the paper's four figures 5.4-6.6 s of CPU without, 5.2-5.4 s with). Objects made while
+    drawing are collected as usual; the frozen ones are given back to the collector after."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def _on_sigterm(signum: int, frame: object) -> None:
@@ -250,9 +265,10 @@ class ForkedDrawers:
             raises here if it fails here too.
         """
         shares, self._shares = self._shares, []
-        if not self._children:
-            return [_call(share) for share in shares]
-        mine = _call(shares[0])
+        with _frozen_heap():
+            if not self._children:
+                return [_call(share) for share in shares]
+            mine = _call(shares[0])
         sent = zip(self._children, self._sent, strict=True)
         got = [self._answer(conn) if sender.done() else None for (_, conn), sender in sent]
         theirs = [

@@ -24,13 +24,10 @@ __all__ = ["FIGURES", "SHARES", "WARM", "start_figures"]
 #: the paper's figures, in the order of :func:`granmix.figures.paper.make_figures`' paths
 FIGURES = ("fig2", "fig3", "fig4", "fig5")
 
-#: the two processes' shares: the caller draws Figs 2 and 3 after its other work (in
-#: ``granmix reproduce``, writing study.nc and importing matplotlib: about 0.45 s), the child
-#: Figs 4 and 5. Traced in ``granmix reproduce`` (2026-12-16, three runs each way): the
-#: caller's share took 2.5-2.6 s and the child's 2.9-3.2 s, and the job ended 3.03-3.25 s
-#: after sending the child its share; with Figs 2 and 4 for the caller (2.6-2.8 s against
-#: 3.0-3.1 s), 3.31-3.36 s. Fig. 5 alone is about 2 s, so no split of whole figures is closer
-SHARES = (("fig2", "fig3"), ("fig4", "fig5"))
+#: the two processes' shares: the caller draws Figs 2 and 4 (about 2.5 s of one core,
+#: ``benchmarks/profile_figures.py``) after its other work (in ``granmix reproduce``, writing
+#: study.nc and importing matplotlib: about 0.5 s), the child Figs 3 and 5 (about 2.8 s)
+SHARES = (("fig2", "fig4"), ("fig3", "fig5"))
 
 #: what the child does while the caller assembles the data: import the figures and warm them
 WARM = ("granmix.figures.paper", "granmix.figures.paper:warm_up")

@@ -28,7 +28,18 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .mixture_kernels import _begin, _end, _ev, _factor, _fp_mode, _keep, _observe, _record, _solve
+from .mixture_kernels import (
+    _begin,
+    _end,
+    _ev,
+    _factor,
+    _fp_mode,
+    _keep,
+    _observe,
+    _record,
+    _solve,
+    _stop,
+)
 from .mixture_kernels import _work_nb as _work
 
 __all__: list[str] = []
@@ -229,11 +240,8 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     n_steps, n_rhs, n_jac = 0, 1, 1
     code = 2
     while True:
-        if ctl[0] != 0.0:
-            code = 6
-            break
-        if n_steps + 1 > max_steps:
-            code = 2
+        code = _stop(ctl, n_steps, max_steps)
+        if code >= 0:
             break
         min_step = 10.0 * (np.nextafter(t, np.inf) - t)
         if h < min_step:

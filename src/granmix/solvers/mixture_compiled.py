@@ -65,6 +65,7 @@ from .mixture_kernels import (
     _observe,
     _record,
     _solve,
+    _stop,
 )
 from .mixture_kernels import _work_nb as _work
 
@@ -270,11 +271,8 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
     n_steps, n_rhs, n_jac = 0, 1, 1
     code = 2
     while True:
-        if ctl[0] != 0.0:
-            code = 6
-            break
-        if n_steps + 1 > max_steps:
-            code = 2
+        code = _stop(ctl, n_steps, max_steps)
+        if code >= 0:
             break
         h = min(h, t_bound - t)
         if order4:

@@ -678,6 +678,17 @@ def _ev(y, mod, want_jac, rhs, lower, diag, upper, work):
           s_scale, d_ref, dz, want_jac, rhs, lower, diag, upper, work)  # fmt: skip
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _stop(ctl, n_steps, max_steps):
+    """A time loop's check before each step: 6 when the cancel slot ``ctl[0]`` is set, 2 when
+    ``max_steps`` are done, else -1 (go on)."""
+    if ctl[0] != 0.0:
+        return 6
+    if n_steps + 1 > max_steps:
+        return 2
+    return -1
+
+
 @nb.njit(cache=True, nogil=True)
 def _begin(y, f, K, sigma, states, n_keep):
     """The step record and the saved-state buffer of a time loop, holding the start y (with f =

@@ -1,10 +1,11 @@
 """SIGTERM and Ctrl-C stop the compiled N-species loop within a step.
 
-Each test starts a case that takes well over the test's waits (30 species, nz = 1000: many
-seconds with either compiled scheme on a 2-core machine), in a subprocess whose compiled loop
-prints a marker as it starts, so that the signal surely arrives inside the compiled call (in
-the worker thread), not during the imports. Before cancellation existed, a signal there
-waited for the loop to return.
+Each test starts a case that takes well over the test's waits (30 species; measured on the
+project's 2-core machine: the single run at nz = 1500 6.6 s to steady, 3.1 s at nz = 1000, the
+three-case batch at nz = 1000 about twice that), in a subprocess whose compiled loop prints a
+marker as it starts; the signal follows 1 s later, so that it surely arrives inside the
+compiled call (in the worker thread), not during the imports or the loading of the compiled
+code. Before cancellation existed, a signal there waited for the loop to return.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import pytest
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
-#: 30 species between 60 and 140 um, equal fractions (a long run at nz = 1000)
+#: 30 species between 60 and 140 um, equal fractions (a long run at nz = 1000 and more)
 _D = ",".join(f"{x:.6g}" for x in np.geomspace(60e-6, 140e-6, 30))
 _K = ",".join([repr(1 / 30)] * 29 + [repr(1 - 29 / 30)])
 
@@ -61,14 +62,14 @@ def _compiled() -> None:
 
 
 def _signal_while_computing(code: str, sig: int) -> tuple[subprocess.Popen[str], str, float]:
-    """Start ``code``, send ``sig`` 2 s after the compiled loop started; (process, stderr, the
+    """Start ``code``, send ``sig`` 1 s after the compiled loop started; (process, stderr, the
     seconds from the signal to the exit)."""
     proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True)
     assert proc.stderr is not None
     try:
         line = proc.stderr.readline()  # blocks until the compiled loop has started
         assert line.strip() == "computing", line + proc.stderr.read()
-        time.sleep(2.0)
+        time.sleep(1.0)
         proc.send_signal(sig)
         sent = time.monotonic()
         _, err = proc.communicate(timeout=30)
@@ -81,7 +82,7 @@ def _signal_while_computing(code: str, sig: int) -> tuple[subprocess.Popen[str],
 
 def test_sigterm_stops_an_n_species_cli_run_within_a_step(tmp_path: Path) -> None:
     out = tmp_path / "run.nc"
-    argv = ["run", "--param", f"diameters={_D}", "--param", f"fractions={_K}", "--nz", "1000"]
+    argv = ["run", "--param", f"diameters={_D}", "--param", f"fractions={_K}", "--nz", "1500"]
     argv += ["--out", str(out)]
     code = _MARK.format(name="_integrate_bdf") + f"from granmix.cli import main\nmain({argv!r})\n"
     proc, err, waited = _signal_while_computing(code, signal.SIGTERM)
@@ -110,3 +111,23 @@ def test_ctrl_c_stops_an_n_species_batch_within_a_step() -> None:
     assert proc.returncode == 130, err
     assert err.split() == ["interrupted"], err
     assert waited < 5.0, f"exit {waited:.1f} s after Ctrl-C"
+
+
+def test_an_error_in_the_callers_work_beside_the_loop_stops_it_at_once(monkeypatch) -> None:
+    """The ill-posedness check runs in the caller's thread while the compiled loop runs
+    (``meanwhile``): when it raises, the loop is cancelled within a step and the error is the
+    caller's, instead of waiting for the run (3.1 s to steady here) to end."""
+    import granmix as gm
+    import granmix.runs.mixture as rm
+    from granmix import Mixture, simulate_mixture
+
+    def broken(model):
+        raise RuntimeError("the check failed")
+
+    monkeypatch.setattr(rm, "_ill_posed", broken)
+    d = [float(x) for x in _D.split(",")]
+    k = [float(x) for x in _K.split(",")]
+    start = time.monotonic()
+    with pytest.raises(RuntimeError, match="the check failed"):
+        simulate_mixture(gm.Parameters(), Mixture(d, k), nz=1000)
+    assert time.monotonic() - start < 1.5

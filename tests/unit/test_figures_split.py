@@ -190,3 +190,41 @@ def test_the_callers_share_runs_with_its_heap_frozen_and_given_back_after(tmp_pa
         got = drawers.run(shares)
         assert gc.get_freeze_count() == before
     assert int(Path(got[0][0]).read_text()) > before  # the caller's objects, frozen
+
+
+_ORPHAN = """
+import os, signal, sys, time
+from granmix.figures.split import ForkedDrawers
+from pathlib import Path
+
+def nap():
+    time.sleep(2.0)
+
+drawers = ForkedDrawers(["__main__:nap"], processes=None)
+child = drawers._children[0][0]
+# a share far larger than the pipe's buffer: its sender blocks until the napping child reads
+drawers.submit([(Path, ("a",)), (len, (b"x" * 50_000_000,))])
+time.sleep(0.2)
+print(child.pid, flush=True)
+os.kill(os.getpid(), signal.SIGKILL)  # the caller dies in the middle of sending the share
+"""
+
+
+@needs_fork
+def test_a_child_whose_caller_dies_while_sending_its_share_exits():
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", _ORPHAN], capture_output=True, text=True,
+                          timeout=60)  # fmt: skip
+    assert proc.returncode == -9, proc.stderr
+    pid = int(proc.stdout.split()[0])
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    os.kill(pid, 9)
+    pytest.fail("the orphaned child still waits for the rest of its share")

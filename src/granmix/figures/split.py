@@ -115,10 +115,19 @@ def split_processes(requested: int | None = None) -> int:
     return CHILDREN if cpus >= 2 else 0
 
 
-def _child_main(conn: Connection, warm: Sequence[str]) -> None:
+def _child_main(
+    conn: Connection, warm: Sequence[str], parent_end: Connection | None = None
+) -> None:
     """A child's body: import ``warm``, wait for one share of work, run it, send its paths.
     Anything raised (Ctrl-C and SIGTERM included) is reported as a failure and exits 1,
-    quietly: the caller runs the share again and reports there."""
+    quietly: the caller runs the share again and reports there.
+
+    ``parent_end``, the caller's end of the pipe (a forked child holds a copy), is closed
+    first: otherwise, when the caller dies while it sends the share, the child's read of the
+    rest never ends (the pipe has a writer: the child itself), and the orphan keeps the
+    caller's open files, the folder's lock among them, forever."""
+    if parent_end is not None:
+        parent_end.close()
     signal.signal(signal.SIGTERM, _on_sigterm)  # unwind (temporary files removed), then exit
     try:
         for item in warm:  # a module to import, or a "module:function" to call
@@ -213,7 +222,9 @@ class ForkedDrawers:
             for k in range(n):
                 mine, theirs = ctx.Pipe()
                 child = ctx.Process(
-                    target=_child_main, args=(theirs, tuple(warm)), name=f"granmix-figures-{k}"
+                    target=_child_main,
+                    args=(theirs, tuple(warm), mine),
+                    name=f"granmix-figures-{k}",
                 )
                 # the caller's objects are frozen out of the garbage collector across the fork,
                 # so that the child's collections do not walk (and copy, page by page) the

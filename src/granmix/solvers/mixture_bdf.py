@@ -238,7 +238,6 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     have_lu = False
     c_lu = 1.0
     n_steps, n_rhs, n_jac = 0, 1, 1
-    code = 2
     while True:
         code = _stop(ctl, n_steps, max_steps)
         if code >= 0:

@@ -269,7 +269,6 @@ def _integrate(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol, max
     count, stride = 1, 1
     t, h = 0.0, 1e-7 / fast
     n_steps, n_rhs, n_jac = 0, 1, 1
-    code = 2
     while True:
         code = _stop(ctl, n_steps, max_steps)
         if code >= 0:

@@ -103,6 +103,9 @@ class MixtureModel:
         self.f_ref = float(np.max(np.abs(f_ref)))
         #: bottom-up steady order of the species (the closure's order at phi = K)
         self.order = segregation_order(f_ref)
+        #: whether the species of each pair adjacent in that order segregate from one another
+        #: (f_ab != 0 at phi = K; False for two species of the same diameter and density)
+        self.pair_segregates = f_ref[self.order[:-1], self.order[1:]] != 0.0
         self._s_scale = self.h / self.D_ref
         bound = closure.peclet_bound(self.d, self.rho, self._gdot_f, self._p_f, self.g)
         cell = np.asarray(bound, dtype=float) * self.h * self.grid.dz

@@ -85,6 +85,35 @@ def test_listing_order_and_splitting_do_not_change_a_run():
     assert np.max(np.abs(split.phi_final[1] + split.phi_final[2] - base.phi_final[1])) < 1e-6
 
 
+def test_pair_layers_of_strongly_segregating_pairs_sit_on_their_own_interfaces():
+    """Each adjacent pair's mixing layer contains its own interface of the segregated state (the
+    cumulative depth mean of the species below it) and not the other's, and a 1 % change of
+    the fractions moves it by little. (The weakly segregating pairs beside a strong one are
+    ill-conditioned: the mixture_diagnostics module docstring's limit.)"""
+    p = Parameters()
+    d = [50e-6, 100e-6, 200e-6]
+    runs = [simulate_mixture(p, Mixture(d, k), nz=150) for k in ([0.3, 0.3, 0.4],
+                                                                   [0.3, 0.31, 0.39])]  # fmt: skip
+    for run in runs:
+        layers = run.mixing_layers
+        interfaces = np.cumsum(run.mixture.K[run.model.order])[:-1]
+        for m, z in enumerate(interfaces):
+            z1, z2, delta = layers[m]
+            assert z1 < z < z2 and delta == pytest.approx(z2 - z1) and delta < 0.2
+        assert layers[0, 1] < interfaces[1] and layers[1, 0] > interfaces[0]
+    assert np.max(np.abs(runs[0].mixing_layers - runs[1].mixing_layers)) < 0.02
+
+
+def test_split_species_keep_the_other_layers_and_have_none_between_them():
+    p = Parameters()
+    two = simulate_mixture(p, Mixture([1e-4, 2e-4], [0.6, 0.4]), nz=100)
+    three = simulate_mixture(p, Mixture([1e-4, 1e-4, 2e-4], [0.3, 0.3, 0.4]), nz=100)
+    assert list(three.model.pair_segregates) == [False, True]
+    assert np.all(np.isnan(three.mixing_layers[0]))  # identical halves: no interface
+    np.testing.assert_allclose(three.mixing_layers[1], two.mixing_layers[0], atol=1e-9)
+    assert three.S_inf_exact >= 0.0
+
+
 @pytest.mark.parametrize("closure", ["trewhela2021", "constant"])
 @pytest.mark.parametrize("pressure", ["uniform", "overburden"])
 def test_n2_reference_steady_state_is_the_bidisperse_exact_one(closure, pressure):

@@ -72,13 +72,16 @@ class MixtureSteadyState:
 
     @property
     def S_species(self) -> Array:
-        """Var(phi_i) / (K_i (1 - K_i)) of the exact profile."""
-        return (self.square - self.K**2) / (self.K * (1.0 - self.K))
+        """Var(phi_i) / (K_i (1 - K_i)) of the exact profile (the variance int phi_i^2 - K_i^2
+        is clipped at 0: it is non-negative, but rounds to about -1e-16 on a uniform profile)."""
+        return np.maximum(self.square - self.K**2, 0.0) / (self.K * (1.0 - self.K))
 
     @property
     def S_inf(self) -> float:
-        """sum_i Var(phi_i) / sum_i K_i (1 - K_i) of the exact profile."""
-        return float(np.sum(self.square - self.K**2) / np.sum(self.K * (1.0 - self.K)))
+        """sum_i Var(phi_i) / sum_i K_i (1 - K_i) of the exact profile (variances clipped at 0,
+        as in :attr:`S_species`)."""
+        var = np.maximum(self.square - self.K**2, 0.0)
+        return float(np.sum(var) / np.sum(self.K * (1.0 - self.K)))
 
 
 def _softmax(v: Array) -> Array:

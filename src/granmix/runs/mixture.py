@@ -169,8 +169,9 @@ class MixtureRun(RunView):
 
     @cached_property
     def mixing_layers(self) -> Array:
-        """(N - 1, 3) (z1, z2, delta_m) between species adjacent in the steady order."""
-        return mixing_layers(self.phi_final, self.model.order)
+        """(N - 1, 3) (z1, z2, delta_m) between species adjacent in the steady order (NaN for
+        a pair that does not segregate: :func:`~granmix.mixture_diagnostics.mixing_layers`)."""
+        return mixing_layers(self.phi_final, self.model.order, self.model.pair_segregates)
 
     def to_dataset(self) -> xr.Dataset:
         """The run file (module docstring)."""

@@ -23,6 +23,7 @@ from .initial import INITIAL_CONDITIONS
 from .io.config import load_config
 from .io.paths import check_output_file, check_output_folder, plot_suffixes
 from .mixture import MIXTURE_FIELD_DOCS
+from .mixture_closures import MIXTURE_CLOSURE_REGISTRY
 from .params import FIELD_DOCS, ParameterError, Parameters
 from .solvers.base import METHODS
 
@@ -61,15 +62,22 @@ def _resolve(
     return Parameters.from_mapping(values), run
 
 
+#: --param of the commands with two species only (theory, fit) and of ``run`` (N species too)
+_BIDISPERSE_PARAM_HELP = "Set a canonical parameter (repeatable): " + "; ".join(
+    f"{k}: {v}" for k, v in FIELD_DOCS.items()
+)
 _PARAM_HELP = "Set a canonical parameter (repeatable): " + "; ".join(
-    f"{k}: {v}" for k, v in {**FIELD_DOCS, **MIXTURE_FIELD_DOCS}.items()
+    f"{k}: {v}"
+    + (f"; with N species: {' | '.join(MIXTURE_CLOSURE_REGISTRY)}" if k == "closure" else "")
+    for k, v in {**FIELD_DOCS, **MIXTURE_FIELD_DOCS}.items()
 )
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="granmix")
 def cli() -> None:
-    """granmix: shear-driven mixing and size segregation of bidisperse granular layers."""
+    """granmix: shear-driven mixing and segregation of granular layers (two sizes, or N
+    species of size and density)."""
 
 
 @cli.command()
@@ -141,6 +149,9 @@ def run(
     from .variables import SCALAR_VARIABLES
 
     values, settings = _values(config, params, size_ratio)
+    start = None  # an N-species start file, read once
+    if "diameters" in values and (initial_profile is not None or "initial_profile" in settings):
+        start = _mixture_start(values, settings, initial_profile)
     p, mixture, mixture_closure = mixture_parameters(values)
     gdot = read_table(shear_profile, "shear_profile") if shear_profile else None
     if gdot is None:
@@ -158,10 +169,18 @@ def run(
             t_end,
             out,
             plot,
-            initial_profile,
+            start,
         )
         return
-    phi0 = read_table(initial_profile, "initial_profile") if initial_profile else None
+    phi0 = (
+        read_table(
+            initial_profile,
+            "initial_profile",
+            hint=" (an N-species start has one column per species: give diameters too)",
+        )
+        if initial_profile
+        else None
+    )
     if phi0 is None:
         phi0 = settings.get("initial_profile")
     if phi0 is not None and ic is not None:
@@ -228,22 +247,53 @@ def run(
         click.echo(f"wrote {plot}")
 
 
-def _run_mixture(
-    p, mixture, closure, settings, gdot, ic, nz, method, t_end, out, plot, initial_profile
-) -> None:
-    """``granmix run`` with diameters/fractions: :func:`~granmix.runs.mixture.simulate_mixture`."""
+def _mixture_start(values: dict[str, Any], settings: dict[str, Any], path: Path | None) -> Any:
+    """An N-species start (nz, N) from --initial-profile (or the config's initial_profile), one
+    column per species, checked. Its depth means are the run's fractions (as in the API):
+    ``fractions`` is set from them when not given; given fractions that differ (by more than
+    1e-6) are replaced, with a note on stderr."""
+    from .initial import check_mixture_profile
     from .io.config import read_table
+    from .mixture import _as_list
+
+    n = len(_as_list("diameters", values["diameters"]))
+    if path is not None:
+        start = read_table(path, "initial_profile", None)
+        where = f"initial profile file {str(path)!r}"
+    else:
+        start = np.asarray(settings["initial_profile"], dtype=float)
+        where = "initial_profile"
+    if start.ndim != 2 or start.shape[1] != n:
+        width = 1 if start.ndim == 1 else start.shape[-1]
+        raise ParameterError(
+            f"{where} has {width} column(s); the mixture has {n} species (diameters): give one "
+            "column per species and one row per cell, bottom to top"
+        )
+    means = check_mixture_profile(start, n, None).mean(axis=1)
+    if "fractions" in values:
+        given = np.asarray(_as_list("fractions", values["fractions"]), dtype=float)
+        if given.size == n and np.max(np.abs(given / given.sum() - means)) > 1e-6:
+            click.echo(
+                f"note: fractions {','.join(f'{v:g}' for v in given)} replaced by the depth "
+                f"means of the {where}: {','.join(f'{v:.6g}' for v in means)}",
+                err=True,
+            )
+    values["fractions"] = [float(v) for v in means]
+    return start
+
+
+def _run_mixture(
+    p, mixture, closure, settings, gdot, ic, nz, method, t_end, out, plot, start
+) -> None:
+    """``granmix run`` with diameters/fractions: :func:`~granmix.runs.mixture.simulate_mixture`
+    (``start``: the initial profile read by :func:`_mixture_start`, or None)."""
     from .io.netcdf import write_netcdf
     from .runs.mixture import simulate_mixture
     from .runs.single import SolverError
     from .solvers import Solver
     from .solvers.mixture import MIXTURE_METHODS
 
-    phi0 = None
-    if initial_profile is not None:
-        phi0 = read_table(initial_profile, "initial_profile", tuple(range(1, 51)))
-    elif "initial_profile" in settings:
-        phi0 = settings["initial_profile"]
+    phi0 = start
     if phi0 is not None and ic is not None:
         raise ParameterError("give either --ic or an initial profile, not both")
     ic = ic or settings.get("ic", "stable")
@@ -310,7 +360,7 @@ def _run_mixture(
 
 @cli.command(name="theory")
 @click.option("--size-ratio", type=float, default=None, help="R_d = d_l/d_s (>= 1).")
-@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_PARAM_HELP)
+@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_BIDISPERSE_PARAM_HELP)
 @click.option(
     "--config",
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
@@ -542,7 +592,7 @@ def verify(quick: bool) -> None:
     default=None,
     help="Start of the transient experiments (default stable).",
 )
-@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_PARAM_HELP)
+@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_BIDISPERSE_PARAM_HELP)
 @click.option(
     "--start",
     "starts",

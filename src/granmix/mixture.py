@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .params import ParameterError, Parameters, real_number
+from .params import _HUGE, _TINY, ParameterError, Parameters, real_number
 
 __all__ = [
     "FRACTION_SUM_TOL",
@@ -53,7 +53,15 @@ MIXTURE_FIELD_DOCS: dict[str, str] = {
 def _as_list(name: str, value: Any) -> list[float]:
     """A list of finite floats from a list/tuple/array or a comma-separated string."""
     if isinstance(value, str):
-        items: Sequence[Any] = [s for s in (v.strip() for v in value.split(",")) if s]
+        items: Sequence[Any] = [v.strip() for v in value.split(",")]
+        if not value.strip():
+            raise ParameterError(f"{name} is empty; give comma-separated real numbers")
+        for pos, s in enumerate(items):
+            if not s:
+                raise ParameterError(
+                    f"{name} has an empty item at position {pos + 1} in {value!r}: give one "
+                    "number between each pair of commas (and none after the last)"
+                )
         out = []
         for s in items:
             try:
@@ -123,6 +131,16 @@ class Mixture:
                         f"{name}[{i}]={v:g} is outside the accepted range (0, inf) "
                         f"({MIXTURE_FIELD_DOCS[name]})"
                     )
+                if not _TINY <= v <= _HUGE:
+                    raise ParameterError(
+                        f"{name}[{i}]={v:g} is outside what can be computed "
+                        f"[{_TINY:g}, {_HUGE:g}] ({MIXTURE_FIELD_DOCS[name]})"
+                    )
+        if max(d) / min(d) > _HUGE:
+            raise ParameterError(
+                f"diameters span a size ratio max/min = {max(d) / min(d):.3g}, beyond what can "
+                f"be computed ({_HUGE:g})"
+            )
         for i, v in enumerate(k):
             if not 0.0 < v < 1.0:
                 raise ParameterError(
@@ -202,6 +220,12 @@ class Mixture:
         least one largest grain wide). For N = 2 it is the bidisperse set itself."""
         d = self.d
         d_lo, d_hi = float(d.min()), float(d.max())
+        if not d_hi < params.layer_height:
+            raise ParameterError(
+                f"diameters: the largest grain, {d_hi:g} m, is not smaller than the layer height "
+                f"h = {params.layer_height:.4g} m (set by mu_w, mu1, p0, rho_grain, g, "
+                "phi_solid): a continuum layer is many grains deep"
+            )
         if self.n == 2 and d[0] <= d[1]:
             k = self.fractions[0]
         elif self.n == 2:

@@ -265,7 +265,8 @@ class PairwiseTrewhela2021(MixtureClosure):
         r, _ = _ratio_and_sign(np.asarray(d, dtype=float))
         r1 = float(np.max(r)) - 1.0
         p = np.asarray(p, dtype=float)
-        return self.B * self.rho_star * g / (self.A * p) * (r1 + self.E * r1**2)
+        # r1 * r1, not r1**2: a Python float's power raises OverflowError where a product is inf
+        return self.B * self.rho_star * g / (self.A * p) * (r1 + self.E * (r1 * r1))
 
 
 @dataclass(frozen=True)

@@ -112,11 +112,18 @@ class MixtureModel:
         self.cell_peclet = float(np.max(cell)) if cell.size else 0.0
         unbounded = pressure.singular_top and closure.pressure_exponent > 0
         if self.cell_peclet > CELL_PECLET_LIMIT and not unbounded:
-            need = math.floor(self.cell_peclet * self.grid.nz / CELL_PECLET_LIMIT) + 1
+            need = self.cell_peclet * self.grid.nz / CELL_PECLET_LIMIT
+            advice = (
+                f"use nz >= {math.floor(need) + 1}"
+                if need < NZ_MAX
+                else f"that needs nz > {need:.3g}, beyond the largest grid ({NZ_MAX}): segregation "
+                "this strong against diffusion (the size and density ratios, B/A, E, p0) leaves "
+                "layers thinner than can be resolved"
+            )
             raise ParameterError(
                 f"nz={self.grid.nz} is too coarse for this mixture: the cell Peclet number "
                 f"{self.cell_peclet:.3g} exceeds {CELL_PECLET_LIMIT:g}, so central face values "
-                f"could leave [0, 1]; use nz >= {need}"
+                f"could leave [0, 1]; {advice}"
             )
         self.theta = np.where(
             cell > CELL_PECLET_LIMIT, 1.0 - CELL_PECLET_LIMIT / np.maximum(cell, 1e-300), 0.0

@@ -145,11 +145,18 @@ class SegregationModel:
         cell = face_pe * self.grid.dz
         self.cell_peclet = float(np.max(cell)) if cell.size else 0.0
         if self.cell_peclet > CELL_PECLET_LIMIT and not self.closure.unbounded_peclet:
-            need = math.floor(self.closure.pe_max() / CELL_PECLET_LIMIT) + 1
+            need = self.closure.pe_max() / CELL_PECLET_LIMIT
+            advice = (
+                f"use nz >= {math.floor(need) + 1}"
+                if need < NZ_MAX
+                else f"that needs nz > {need:.3g}, beyond the largest grid ({NZ_MAX}): segregation "
+                "this strong against diffusion (size_ratio, B/A, E, p0) leaves a layer thinner "
+                "than can be resolved"
+            )
             raise ParameterError(
                 f"nz={self.grid.nz} is too coarse for size_ratio={params.size_ratio:g}: the cell "
                 f"Peclet number Pe_max*dz = {self.cell_peclet:.3g} exceeds {CELL_PECLET_LIMIT:g}, "
-                f"so central face values would make phi_s leave [0, 1]; use nz >= {need}"
+                f"so central face values would make phi_s leave [0, 1]; {advice}"
             )
         #: upwind weight theta_f of each interior face (zero except near a p = 0 top)
         self.theta = np.where(

@@ -281,6 +281,12 @@ class Parameters:
                     f"{what} = {value:g} is outside what can be computed [{_TINY:g}, {_HUGE:g}]: "
                     f"check {inputs}"
                 )
+        if not self.d_large < self.layer_height:
+            raise ParameterError(
+                f"d_large={self.d_large:g} m is not smaller than the layer height h = "
+                f"{self.layer_height:.4g} m (set by mu_w, mu1, p0, rho_grain, g, phi_solid): a "
+                "continuum layer is many grains deep"
+            )
 
     # ----------------------------------------------------------------- construction helpers
     @classmethod

@@ -250,8 +250,9 @@ class BandShear(ShearProfile):
         lam, h = params.shear_band_width, params.layer_height
         if lam < params.d_large:
             raise ParameterError(
-                f"shear_band_width={lam:g} m is narrower than a large grain (d_large="
-                f"{params.d_large:g} m): a continuum shear band is at least a grain wide"
+                f"shear_band_width={lam:g} m is narrower than the largest grain ("
+                f"{params.d_large:g} m: d_large, or the largest of diameters): a continuum shear "
+                "band is at least a grain wide"
             )
         if h / lam > 700.0:
             raise ParameterError(

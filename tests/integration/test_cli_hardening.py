@@ -423,3 +423,99 @@ def test_theory_at_an_extreme_pe_does_not_blame_a_static_base(capsys):
     out = capsys.readouterr().out
     assert "static base" not in out
     assert "S_inf_exact" in out
+
+
+def _fails(args, capsys, expect):
+    """``granmix ARGS`` ends with one line on stderr holding ``expect`` and exit code 2."""
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expect in err[0], err
+    return err[0]
+
+
+TERNARY3 = ["--param", "diameters=1e-4,2e-4,3e-4", "--param", "fractions=0.3,0.3,0.4"]
+
+
+@pytest.mark.parametrize(
+    ("args", "expect"),
+    [
+        # an OverflowError traceback before: 1e300 / 1e-4 squared
+        (["diameters=1e-4,1e300", "fractions=0.5,0.5"], "diameters[1]=1e+300 is outside what"),
+        (["diameters=1e-4,1e100", "fractions=0.5,0.5"], "size ratio max/min = 1e+104"),
+        (["diameters=1e-300,2e-300", "fractions=0.5,0.5"], "diameters[0]=1e-300"),
+        (["diameters=1e-4,,2e-4", "fractions=0.5,0.5"], "empty item at position 2"),
+        (["diameters=1e-4,2e-4,", "fractions=0.5,0.5"], "empty item at position 3"),
+        (["diameters=0.25,0.5", "fractions=0.5,0.5"], "the largest grain, 0.5 m, is not smaller"),
+        (["d_large=0.5"], "d_large=0.5 m is not smaller than the layer height"),
+        (["diametres=1e-4"], "accepted names: size_ratio"),
+        (["diameters=1e-4,2e-4", "fractions=0.5,0.5", "closure=bogus"], "log_size_density"),
+    ],
+)
+def test_bad_mixtures_at_the_cli_are_one_line(args, expect, capsys):
+    line = _fails(["run", "--nz", "60", *[a for v in args for a in ("--param", v)]], capsys, expect)
+    if "accepted names" in line:
+        assert "diameters, fractions, densities" in line  # the N-species names are listed too
+
+
+@pytest.mark.parametrize("mixture", [[], TERNARY3])
+def test_a_grid_beyond_the_largest_is_not_suggested(mixture, capsys):
+    line = _fails(["run", "--nz", "60", "--param", "E=1e6", *mixture], capsys, "too coarse")
+    assert "beyond the largest grid (1000000)" in line and "use nz >=" not in line
+
+
+@pytest.mark.parametrize("mixture", [[], TERNARY3])
+def test_a_t_end_beyond_what_can_be_resolved_names_t_end(mixture, capsys):
+    # before: "step size underflow at t_D=2.5e28" or the step limit, with no word of t_end
+    _fails(["run", "--nz", "60", "--t-end", "1e300", *mixture], capsys, "t_end=1e+300 s is outside")
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_out_through_a_missing_folder_to_a_file_refused_before_anything(command, tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    missing = tmp_path / "missing"
+    if command == "run":
+        args = ["run", "--nz", "60", "--out", str(missing / ".." / "afile" / "run.nc")]
+    else:
+        cfg = tmp_path / "s.toml"
+        cfg.write_text("[sweep]\nnz = [60]\n[sweep.grid]\nsize_ratio = [2.0]\n")
+        args = ["sweep", "--config", str(cfg), "--out", str(missing / ".." / "afile" / "sub")]
+    _fails(args, capsys, "is not a folder")
+    assert not missing.exists()
+
+
+def test_theory_and_fit_help_do_not_offer_the_n_species_names(capsys):
+    for command in ("theory", "fit", "run"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = capsys.readouterr().out
+        assert ("diameters" in text) == (command == "run"), command
+
+
+def test_an_n_species_start_file_sets_or_replaces_the_fractions(tmp_path, capsys):
+    import numpy as np
+
+    nz = 60
+    z = (np.arange(nz) + 0.5) / nz
+    table = np.column_stack([z < 0.5, (z >= 0.5) & (z < 0.75), z >= 0.75]).astype(
+        float
+    )  # means 0.5, 0.25, 0.25
+    path = tmp_path / "start.csv"
+    np.savetxt(path, table, delimiter=",")
+    out = tmp_path / "run.nc"
+    base = ["run", "--param", "diameters=1e-4,2e-4,3e-4", "--initial-profile", str(path)]
+    with pytest.raises(SystemExit) as exc:
+        main([*base, "--out", str(out)])  # no fractions: they come from the file
+    assert exc.value.code == 0
+    with pytest.raises(SystemExit) as exc:
+        main([*base, "--param", "fractions=0.3,0.3,0.4"])
+    assert exc.value.code == 0
+    assert "note: fractions 0.3,0.3,0.4 replaced by the depth means" in capsys.readouterr().err
+    transposed = tmp_path / "rows.csv"
+    np.savetxt(transposed, table.T, delimiter=",")
+    _fails(
+        ["run", "--param", "diameters=1e-4,2e-4,3e-4", "--initial-profile", str(transposed)],
+        capsys,
+        "has 60 column(s); the mixture has 3 species",
+    )

@@ -196,8 +196,8 @@ def test_config_ic_and_initial_profile_together_rejected(tmp_path, capsys):
     "text, match",
     [
         ("0.1\nabc\n", "line 2: not a number"),
-        ("0.1, 0.2\n0.3\n", "same number of columns"),
-        ("1 2 3\n", r"same number of columns \(1 or 2\)"),
+        ("0.1, 0.2\n0.3\n", "same number of columns; line 1 has 2, line 2 has 1"),
+        ("1 2 3\n", "has 3 columns; initial_profile takes 1 or 2$"),
         ("# only a comment\n\n", "holds no numbers"),
     ],
 )

@@ -584,7 +584,7 @@ def test_cli_profiles_run(tmp_path, capsys):
 @pytest.mark.parametrize(
     "changes, match",
     [
-        ({"shear_band_width": 1e-4}, "narrower than a large grain"),
+        ({"shear_band_width": 1e-4}, "narrower than the largest grain"),
         ({"shear_band_width": 1.25e-4, "d_large": 1e-4}, "underflow"),
     ],
 )

@@ -97,11 +97,24 @@ def _mixture_table(value: Any, path: str | os.PathLike) -> dict[str, Any]:
     return out
 
 
-def read_table(path: str | os.PathLike, what: str, columns: tuple[int, ...] = (1, 2)) -> np.ndarray:
-    """Read a text/CSV file of numbers (``#`` comments) with one of ``columns`` columns (one or
-    two by default; an N-species start has one per species) for ``what``.
+def _counts(columns: tuple[int, ...]) -> str:
+    """``(1, 2)`` -> "1 or 2"; a run of three or more -> "1 to 50"."""
+    if len(columns) > 2 and columns == tuple(range(columns[0], columns[-1] + 1)):
+        return f"{columns[0]} to {columns[-1]}"
+    return " or ".join(str(c) for c in columns)
 
-    Unreadable files, non-numbers and ragged rows raise a one-line ParameterError naming the file.
+
+def read_table(
+    path: str | os.PathLike,
+    what: str,
+    columns: tuple[int, ...] | None = (1, 2),
+    hint: str = "",
+) -> np.ndarray:
+    """Read a text/CSV file of numbers (``#`` comments) with one of ``columns`` columns (one or
+    two by default; ``None``: any number, the same on every row) for ``what``.
+
+    Unreadable files, non-numbers and ragged rows raise a one-line ParameterError naming the file
+    and the lines; a column count not in ``columns`` says which are accepted, then ``hint``.
     """
     name = os.fspath(path)
     try:
@@ -111,7 +124,7 @@ def read_table(path: str | os.PathLike, what: str, columns: tuple[int, ...] = (1
         raise ParameterError(f"{what} file {name!r}: cannot read ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ParameterError(f"{what} file {name!r}: not a text file") from None
-    rows = []
+    rows, numbers = [], []
     for number, line in enumerate(lines, 1):
         text = line.split("#", 1)[0].replace(",", " ").replace(";", " ").strip()
         if not text:
@@ -122,13 +135,19 @@ def read_table(path: str | os.PathLike, what: str, columns: tuple[int, ...] = (1
             raise ParameterError(
                 f"{what} file {name!r}, line {number}: not a number in {line.strip()!r}"
             ) from None
+        numbers.append(number)
     if not rows:
         raise ParameterError(f"{what} file {name!r} holds no numbers")
-    width = {len(r) for r in rows}
-    if len(width) != 1 or width.pop() not in columns:
-        allowed = " or ".join(str(c) for c in columns)
+    for row, number in zip(rows[1:], numbers[1:], strict=True):
+        if len(row) != len(rows[0]):
+            raise ParameterError(
+                f"{what} file {name!r}: every row must have the same number of columns; line "
+                f"{numbers[0]} has {len(rows[0])}, line {number} has {len(row)}"
+            )
+    if columns is not None and len(rows[0]) not in columns:
         raise ParameterError(
-            f"{what} file {name!r}: every row must have the same number of columns ({allowed})"
+            f"{what} file {name!r} has {len(rows[0])} columns; {what} takes "
+            f"{_counts(columns)}{hint}"
         )
     arr = np.array(rows, dtype=float)
     return arr[:, 0] if arr.shape[1] == 1 else arr

@@ -19,6 +19,18 @@ from ..params import ParameterError
 __all__ = ["check_output_file", "check_output_folder", "plot_suffixes"]
 
 
+def _effective(path: Path) -> Path:
+    """Where ``path`` will lie once its missing folders are made: its longest existing prefix
+    as the OS resolves it (links followed), then the rest applied lexically (a ``..`` after a
+    folder still to be made undoes it, as it will once the folder exists)."""
+    parts = path.parts
+    k = len(parts)
+    while k > 0 and not Path(*parts[:k]).exists():
+        k -= 1
+    base = os.path.realpath(Path(*parts[:k])) if k > 0 else os.getcwd()
+    return Path(os.path.normpath(os.path.join(base, *parts[k:])))
+
+
 def _nearest_existing(path: Path) -> Path:
     for candidate in (path, *path.parents):
         if candidate.exists():
@@ -64,20 +76,22 @@ def check_output_file(path: Path, what: str, suffixes: Iterable[str] | None = No
                 f"{what} {str(path)!r} has suffix {path.suffix or '(none)'!r}; choose one of: "
                 + ", ".join(allowed)
             )
-    if path.exists() and path.is_dir():
+    where = _effective(path)
+    if where.exists() and where.is_dir():
         raise ParameterError(f"cannot write {what} {str(path)!r}: it is a folder, not a file")
-    if path.exists() and not os.access(path, os.W_OK):
+    if where.exists() and not os.access(where, os.W_OK):
         raise ParameterError(f"cannot write {what} {str(path)!r}: the file is read-only")
-    _probe(_nearest_existing(path.parent), what, path)
+    _probe(_nearest_existing(where.parent), what, path)
     return path
 
 
 def check_output_folder(path: Path, what: str) -> Path:
     """Refuse an output folder that is a file or lies where nothing can be written."""
     path = Path(path)
-    if path.exists() and not path.is_dir():
+    where = _effective(path)
+    if where.exists() and not where.is_dir():
         raise ParameterError(f"cannot write {what} {str(path)!r}: it is a file, not a folder")
-    _probe(_nearest_existing(path), what, path)
+    _probe(_nearest_existing(where), what, path)
     return path
 
 

@@ -31,6 +31,7 @@ from ..initial import initial_profile
 from ..model import FastForm, SegregationModel, static_cells
 from ..params import ParameterError, Parameters, real_array
 from ..solvers import Solver
+from ..solvers.base import t_end_diff
 from ..variables import Dims, variable
 
 __all__ = ["simulate_batch", "steady_batch"]
@@ -139,7 +140,9 @@ def simulate_batch(
             phi0,
             stack,
             k_mean,
-            np.zeros(len(idx)) if t_end is None else t_end / seconds,
+            np.zeros(len(idx))
+            if t_end is None
+            else np.array([t_end_diff(t_end, sec) for sec in seconds]),
             solver.t_max_diff,
             solver.rtol,
             solver.atol,

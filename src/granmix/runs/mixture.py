@@ -32,7 +32,7 @@ from ..diagnostics import tau_max_mixing
 from ..exact.mixture_steady import MixtureSteadyState, mixture_steady_state
 from ..grid import Grid
 from ..initial import check_mixture_profile, mixture_initial_profile
-from ..mixture import Mixture, split_mixture_mapping
+from ..mixture import MIXTURE_FIELDS, Mixture, split_mixture_mapping
 from ..mixture_closures import (
     MIXTURE_CLOSURE_REGISTRY,
     MixtureClosure,
@@ -48,7 +48,7 @@ from ..mixture_diagnostics import (
 from ..mixture_model import MixtureModel, mixture_required_nz
 from ..params import CLOSURES, ParameterError, Parameters, real_number, whole_number
 from ..profiles import ShearData
-from ..solvers.base import Array, Solver
+from ..solvers.base import Array, Solver, t_end_diff
 from ..solvers.mixture import MixtureTrajectory, integrate_mixture
 from ..solvers.mixture_compiled import (
     can_compile,
@@ -72,8 +72,21 @@ def mixture_parameters(
     N-species form (``schlick2016``) is taken out of the ``Parameters`` names.
     """
     rest, mixture = split_mixture_mapping(values)
+    unknown = sorted(set(rest) - set(Parameters.field_names()))
+    if unknown:
+        names = (*Parameters.field_names(), *MIXTURE_FIELDS)
+        raise ParameterError(
+            f"unknown parameter {unknown[0]!r}; accepted names: {', '.join(names)}"
+        )
     closure = None
     name = rest.get("closure")
+    if mixture is not None and "closure" in rest and (
+        not isinstance(name, str) or name.strip() not in MIXTURE_CLOSURE_REGISTRY
+    ):
+        raise ParameterError(
+            f"closure={name!r} has no N-species form; choose one of: "
+            f"{', '.join(MIXTURE_CLOSURE_REGISTRY)}"
+        )
     if isinstance(name, str) and name.strip() in MIXTURE_CLOSURE_REGISTRY:
         if name.strip() not in CLOSURES:
             if mixture is None:
@@ -423,7 +436,7 @@ def _prepare(  # noqa: PLR0913
     phi0 = model.full(phi0[:-1])
     if check:
         _warn_ill_posed(model, _ill_posed(model), stacklevel=5)  # via the batch's listcomp
-    t_diff = None if t_end is None else t_end / model.seconds_per_t_diff
+    t_diff = None if t_end is None else t_end_diff(t_end, model.seconds_per_t_diff)
     return _Case(params, mixture, ic_name, model, solver, phi0, t_diff)
 
 

@@ -40,6 +40,7 @@ from ..model import SegregationModel, required_nz, static_cells
 from ..params import ParameterError, Parameters, real_number, whole_number
 from ..profiles import ShearData
 from ..solvers import Solver, Trajectory, integrate
+from ..solvers.base import t_end_diff
 from .dataset import run_to_dataset
 from .view import RunView
 
@@ -312,7 +313,7 @@ def simulate(
     if ic_name != "user":
         phi0 = initial_profile(ic_name, model.grid, params.small_fraction)
     if t_end is not None:
-        t_end = t_end / model.seconds_per_t_diff
+        t_end = t_end_diff(t_end, model.seconds_per_t_diff)
     traj = integrate(model, phi0, solver, t_end)
     states = SteadyStates([model.closure], [phi0])
     traj = _check_steady(traj, states, model)

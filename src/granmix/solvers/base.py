@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from ..params import ParameterError, real_number, whole_number
 
-__all__ = ["METHODS", "Method", "Observer", "Solver", "Trajectory"]
+__all__ = ["METHODS", "Method", "Observer", "Solver", "T_END_DIFF_MAX", "Trajectory", "t_end_diff"]
 
 Array = NDArray[np.float64]
 
@@ -203,6 +203,38 @@ class Trajectory:
     @property
     def success(self) -> bool:
         return self.status != "failed"
+
+
+#: the latest t_end accepted, in diffusion times h^2/D_ref: every layer is steady long before
+#: (the paper's runs take a few), and far beyond it the step control cannot resolve t (1e300 s
+#: ended in a step-size underflow or the step limit, with no word of t_end)
+T_END_DIFF_MAX = 1e12
+
+
+def t_end_diff(t_end: float, seconds_per_t_diff: float) -> float:
+    """A final time ``t_end`` [s] in t_D, refused beyond :data:`T_END_DIFF_MAX` diffusion times.
+
+    Parameters
+    ----------
+    t_end
+        Final time [s], already checked finite and positive.
+    seconds_per_t_diff
+        Seconds per diffusion time h^2/D_ref of the model.
+
+    Returns
+    -------
+    float
+        t_end in t_D.
+    """
+    t_diff = t_end / seconds_per_t_diff
+    if not t_diff <= T_END_DIFF_MAX:
+        raise ParameterError(
+            f"t_end={t_end:g} s is outside the accepted range (0, "
+            f"{T_END_DIFF_MAX * seconds_per_t_diff:.3g}] s ({T_END_DIFF_MAX:g} diffusion times "
+            f"h^2/D of {seconds_per_t_diff:.3g} s each): the layer is steady long before; to run "
+            "until steady, leave t_end out"
+        )
+    return t_diff
 
 
 def _segregation_and_rate(y: Array, f: Array, k_mean: float) -> tuple[float, float]:

@@ -337,8 +337,12 @@ def _run_mixture(
         f"{tr.status} after "
         f"{tr.n_steps} steps ({tr.n_rhs} RHS, {tr.wall_time:.3f} s)"
     )
-    order = " < ".join(str(int(i)) for i in result.model.order)
-    click.echo(f"  steady order    {order} (bottom to top)")
+    model = result.model
+    order = str(int(model.order[0])) + "".join(
+        f" {'<' if sep else '='} {int(i)}" for sep, i in zip(model.pair_segregates, model.order[1:])
+    )
+    same = "; = : species that do not segregate" if not all(model.pair_segregates) else ""
+    click.echo(f"  steady order    {order} (bottom to top{same})")
     for name in ("S_inf", "S_inf_exact", "tau_m", "tau_m_hat", "tau_m_diff"):
         unit = ds[name].attrs["units"]
         click.echo(f"  {name:15s} {float(ds[name]):.6g}" + (f" {unit}" if unit != "1" else ""))

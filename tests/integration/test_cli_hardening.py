@@ -519,3 +519,13 @@ def test_an_n_species_start_file_sets_or_replaces_the_fractions(tmp_path, capsys
         capsys,
         "has 60 column(s); the mixture has 3 species",
     )
+
+
+def test_identical_species_show_in_the_order_and_have_no_layer(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--nz", "60", "--param", "diameters=1e-4,1e-4,2e-4",
+              "--param", "fractions=0.3,0.3,0.4"])  # fmt: skip
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "steady order    0 = 1 < 2 (bottom to top; = : species that do not segregate)" in out
+    assert "delta_m 0|1     nan" in out

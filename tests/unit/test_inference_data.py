@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from granmix import FitData, ParameterError, Parameters, read_data
+from granmix import FitData, ParameterError, Parameters, fit, read_data
 from granmix.inference.data import read_fit_config
 from granmix.inference.space import Space
 
@@ -78,11 +78,59 @@ def test_heights_outside_the_layer_are_refused():
         ("A,closure", "model choice"),
         ("A,A", "twice"),
         ("", "at least one"),
+        (",", "at least one"),
+        ("B,", r"--fit has an empty name at position 2 in 'B,'"),
+        ("A,,E", r"empty name at position 2 in 'A,,E'"),
+        (" ,B", r"empty name at position 1 in ' ,B'"),
     ],
 )
 def test_fitted_names_are_checked(names, expect):
     with pytest.raises(ParameterError, match=expect):
         Space.of(names.split(","))
+    with pytest.raises(ParameterError, match=expect):  # the same from the string itself
+        Space.of(names)
+
+
+def test_fitted_names_from_python():
+    assert Space.of("A, B").names == ("A", "B") == Space.of(["A", " B"]).names
+    with pytest.raises(ParameterError, match="must be text, got 3"):
+        Space.of(["A", 3])
+    with pytest.raises(ParameterError, match="expected parameter names"):
+        Space.of(None)
+    d = FitData.from_arrays([np.inf] * 3, [0.01, 0.02, 0.03], [0.9, 0.5, 0.1])
+    with pytest.raises(ParameterError, match="empty name at position 2 in 'B,'"):
+        fit(d, "B,")
+
+
+def test_a_duplicated_column_is_named(tmp_path):
+    with pytest.raises(ParameterError) as info:
+        read_data(_csv(tmp_path, "t,z,phi_s,z\ninf,0.01,0.5,0.01\n"))
+    msg = str(info.value)
+    assert "column 'z' is named twice (columns 2 and 4)" in msg and "line 1" in msg
+
+
+def test_messages_name_the_files_line_as_an_editor_shows_it(tmp_path):
+    # line 1 a comment, line 2 the header, line 3 a row, line 4 blank, line 5 the bad row:
+    # the reader's own check (a cell that is no number) and the checks of FitData (range,
+    # heights) all count the same lines
+    head = "# measured 2024\nt,z,phi_s\ninf,0.01,0.5\n\n"
+    cases = [
+        ("inf,0.02,abc\n", "line 5: phi_s='abc' is not a number"),
+        ("inf,0.02,1.6\n", "line 5: phi_s=1.6 is outside"),
+        ("-3,0.02,0.5\n", "line 5: t=-3 is outside"),
+        ("inf,0.02\n", "line 5: 2 values for 3 columns"),
+    ]
+    for row, expect in cases:
+        with pytest.raises(ParameterError) as info:
+            read_data(_csv(tmp_path, head + row))
+        assert expect in str(info.value) and "row" not in str(info.value), row
+    d = read_data(_csv(tmp_path, head + "inf,0.5,0.5\n"))
+    assert d.lines.tolist() == [3, 5]
+    with pytest.raises(ParameterError, match="line 5: z=0.5 m is outside the layer"):
+        d.check_heights({"": Parameters()})
+    # data given as arrays have no lines: their messages count rows from 1
+    with pytest.raises(ParameterError, match="row 2: phi_s=1.6 is outside"):
+        FitData.from_arrays([np.inf, np.inf], [0.01, 0.02], [0.5, 1.6])
 
 
 def test_spaces_round_trip_and_keep_ranges():
@@ -102,3 +150,55 @@ def test_config_with_experiments(tmp_path):
     cfg.write_text("[experiments.fast]\nspeed = 2.0\n")
     with pytest.raises(ParameterError, match="unknown key 'speed'"):
         read_fit_config(cfg)
+
+
+@pytest.mark.parametrize(
+    ("text", "expect"),
+    [
+        (
+            '[experiments.slow]\nu0 = "fast"\n',
+            "[experiments.slow]: u0 must be a real number, got 'fast'",
+        ),
+        (
+            "[experiments.slow]\nu0 = true\n",
+            "[experiments.slow]: u0 must be a real number, got True",
+        ),
+        ("[experiments.slow]\nu0 = [1.0]\n", "[experiments.slow]: u0 must be a real number"),
+        ('[experiments.slow]\nu0 = "inf"\n', "[experiments.slow]: u0 must be finite"),
+        ("[experiments.slow]\nclosure = 3\n", "[experiments.slow]: closure must be text"),
+        ('[experiments."a b"]\nic = "no"\n', "[experiments.\"a b\"]: ic='no' is not known"),
+        ("[experiments]\nslow = 3\n", "experiments.slow = 3 is not a table"),
+        ('u0 = "fast"\n', ": u0 must be a real number, got 'fast'"),
+        ("diameters = [1e-4, 2e-4]\n", ": diameters describes an N-species mixture"),
+    ],
+)
+def test_config_errors_name_the_file_and_the_table(tmp_path, text, expect):
+    cfg = tmp_path / "fit1.toml"
+    cfg.write_text(text)
+    with pytest.raises(ParameterError) as info:
+        read_fit_config(cfg)
+    msg = str(info.value)
+    assert msg.startswith(f"config {str(cfg)!r}") and expect in msg, msg
+    assert "\n" not in msg
+
+
+def test_conditions_out_of_range_name_the_file_and_the_table(tmp_path):
+    d = FitData.from_arrays(
+        [np.inf] * 3, [0.01, 0.04, 0.08], [0.9, 0.5, 0.1], sigma=[0.02] * 3,
+        experiment=["slow"] * 3,
+    )  # fmt: skip
+    cfg = tmp_path / "fit1.toml"
+    cfg.write_text("[experiments.slow]\nu0 = -1.0\n")
+    _, _, exps = read_fit_config(cfg)  # a number: fine here; its range is checked with the rest
+    with pytest.raises(ParameterError) as info:
+        fit(d, "B", experiments=exps)
+    assert str(info.value).startswith(f"config {str(cfg)!r} [experiments.slow]: u0=-1 is outside")
+    with pytest.raises(ParameterError, match=r"^experiments\['slow'\]: u0=-1 is outside"):
+        fit(d, "B", experiments={"slow": {"u0": -1.0}})
+    with pytest.raises(ParameterError, match=r"^experiments\['slow'\]: ic='up' is not known"):
+        fit(d, "B", experiments={"slow": {"ic": "up"}})
+    cfg.write_text("[experiments.fast]\nu0 = 2.0\n")
+    with pytest.raises(
+        ParameterError, match=r"\[experiments.fast\]: experiment 'fast' has no rows"
+    ):
+        fit(d, "B", experiments=read_fit_config(cfg)[2])

@@ -14,12 +14,16 @@ A data file is CSV with a header row. Columns (any order; names are the contract
 =============  ========  =================================================================
 
 Every check ends in one :class:`~granmix.params.ParameterError` naming the file, the line and
-the column.
+the column. A line is the file's line number as an editor shows it: the first line of the file
+is line 1 (the header, unless comment lines ``# ...`` come first), and comment and blank lines
+count. Data given as arrays (:meth:`FitData.from_arrays`) have no lines: their messages name the
+row instead (1 = the first value).
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 from dataclasses import dataclass
@@ -31,6 +35,7 @@ from numpy.typing import NDArray
 from ..initial import INITIAL_CONDITIONS
 from ..io.config import config_values, read_toml
 from ..params import ParameterError, Parameters
+from .space import FITTABLE
 
 __all__ = ["COLUMNS", "FitData", "Experiment", "read_data", "read_fit_config", "PHI_SLACK"]
 
@@ -62,6 +67,9 @@ class FitData:
         Slab thickness [m] each value averages over (0: a point value).
     source
         Where the data came from (a file name, or ``"arrays"``).
+    lines
+        The file's line number of each row (line 1: the file's first line), for messages; None
+        for data given as arrays (messages then name the row, counting from 1).
     """
 
     t: Array
@@ -71,6 +79,7 @@ class FitData:
     experiment: NDArray[np.str_]
     dz: Array
     source: str = "arrays"
+    lines: NDArray[np.int_] | None = None
 
     @classmethod
     def from_arrays(
@@ -82,8 +91,10 @@ class FitData:
         experiment: Any = None,
         dz: Any = None,
         source: str = "arrays",
+        lines: Any = None,
     ) -> FitData:
-        """Build and check (:meth:`check`) from arrays of equal length."""
+        """Build and check (:meth:`check`) from arrays of equal length (``lines``: the file's
+        line number of each row, where the rows come from a file)."""
         cols: dict[str, Any] = {"t": t, "z": z, "phi_s": phi_s}
         arrays = {}
         for name, values in {**cols, "sigma": sigma, "dz": dz}.items():
@@ -102,6 +113,10 @@ class FitData:
         exp = np.full(n, "", dtype=object) if experiment is None else np.asarray(experiment)
         if exp.shape != (n,):
             raise ParameterError(f"data {source}: column experiment must have {n} values")
+        if lines is not None:
+            lines = np.asarray(lines, dtype=np.int_)
+            if lines.shape != (n,):
+                raise ParameterError(f"data {source}: lines must have {n} values (one per row)")
         out = cls(
             arrays["t"],
             arrays["z"],
@@ -110,6 +125,7 @@ class FitData:
             np.array([str(e).strip() for e in exp], dtype=str),
             arrays.get("dz", np.zeros(n)),
             source,
+            lines,
         )
         out.check()
         return out
@@ -127,6 +143,13 @@ class FitData:
         """Rows of steady profiles (t = inf)."""
         return np.isinf(self.t)
 
+    def where(self, i: int) -> str:
+        """``data SOURCE, line N`` of row ``i`` (0-based): the file's line number, or ``row
+        i + 1`` for data given as arrays."""
+        if self.lines is not None:
+            return f"data {self.source}, line {int(self.lines[i])}"
+        return f"data {self.source}, row {i + 1}"
+
     def check(self) -> None:
         """Refuse empty data, NaN, negative times, fractions far outside [0, 1], sigma <= 0 and
         negative slab widths (heights against the layer: :meth:`check_heights`)."""
@@ -140,7 +163,7 @@ class FitData:
             bad = np.flatnonzero(np.isnan(a) | (np.isinf(a) if name != "t" else a == -np.inf))
             if bad.size:
                 raise ParameterError(
-                    f"{where}, row {bad[0] + 1}: {name}={a[bad[0]]!r} is not a finite number"
+                    f"{self.where(bad[0])}: {name}={a[bad[0]]!r} is not a finite number"
                     + (" (t may be inf for a steady profile)" if name == "t" else "")
                 )
         checks = [
@@ -155,7 +178,7 @@ class FitData:
             if bad.size:
                 value = cols[name][bad[0]]
                 raise ParameterError(
-                    f"{where}, row {bad[0] + 1}: {name}={value:g} is outside the accepted range "
+                    f"{self.where(bad[0])}: {name}={value:g} is outside the accepted range "
                     f"{accepted}"
                 )
 
@@ -172,7 +195,7 @@ class FitData:
                 i = bad[0]
                 slab = f" with its slab dz={self.dz[i]:g} m" if self.dz[i] > 0 else ""
                 raise ParameterError(
-                    f"data {self.source}, row {i + 1}: z={self.z[i]:g} m{slab} is outside the "
+                    f"{self.where(i)}: z={self.z[i]:g} m{slab} is outside the "
                     f"layer [0, h={h:.6g} m] (h from mu_w, mu1, p0, rho_grain, g, phi_solid)"
                 )
 
@@ -207,34 +230,41 @@ def read_data(path: str | os.PathLike) -> FitData:
     Raises
     ------
     ParameterError
-        One message naming the file, row and column of the first problem.
+        One message naming the file, the line and the column of the first problem. Lines are
+        the file's line numbers as an editor shows them (the first line of the file is line 1;
+        comment lines ``# ...`` and blank lines count).
     """
     source = repr(os.fspath(path))
     try:
         with open(path, encoding="utf-8", newline="") as fh:
-            rows = [r for r in csv.reader(line for line in fh if not line.lstrip().startswith("#"))]
+            rows = _numbered_rows(fh, source)
     except OSError as exc:
         raise ParameterError(f"data {source}: cannot read ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ParameterError(f"data {source}: not a text (CSV) file") from None
-    except csv.Error as exc:
-        raise ParameterError(f"data {source}: not valid CSV ({exc})") from None
-    rows = [r for r in rows if any(c.strip() for c in r)]
+    rows = [(line, r) for line, r in rows if any(c.strip() for c in r)]
     if not rows:
         raise ParameterError(f"data {source} is empty: expected a header row t,z,phi_s[,...]")
-    header = [h.strip() for h in rows[0]]
+    header_line, first = rows[0]
+    header = [h.strip() for h in first]
+    at = f"data {source}, line {header_line} (the header)"
     unknown = [h for h in header if h not in COLUMNS]
     if unknown:
+        raise ParameterError(f"{at}: unknown column {unknown[0]!r}; accepted: {', '.join(COLUMNS)}")
+    twice = [h for i, h in enumerate(header) if h in header[:i]]
+    if twice:
+        where = [i + 1 for i, h in enumerate(header) if h == twice[0]]
         raise ParameterError(
-            f"data {source}: unknown column {unknown[0]!r}; accepted: {', '.join(COLUMNS)}"
+            f"{at}: column {twice[0]!r} is named twice (columns {where[0]} and {where[1]}); "
+            "name each column once"
         )
-    if len(set(header)) != len(header):
-        raise ParameterError(f"data {source}: a column is named twice in the header")
     missing = [c for c, required in COLUMNS.items() if required and c not in header]
     if missing:
-        raise ParameterError(f"data {source}: no column {missing[0]!r} (needed: t, z, phi_s)")
+        raise ParameterError(f"{at}: no column {missing[0]!r} (needed: t, z, phi_s)")
     values: dict[str, list[Any]] = {h: [] for h in header}
-    for line, row in enumerate(rows[1:], 2):
+    lines: list[int] = []
+    for line, row in rows[1:]:
+        lines.append(line)
         if len(row) != len(header):
             raise ParameterError(
                 f"data {source}, line {line}: {len(row)} values for {len(header)} columns"
@@ -252,15 +282,70 @@ def read_data(path: str | os.PathLike) -> FitData:
         values.get("experiment"),
         values.get("dz"),
         source=source,
+        lines=lines,
     )
+
+
+def _numbered_rows(fh: Any, source: str) -> list[tuple[int, list[str]]]:
+    """The CSV rows of an open file with the file's line number of each (where the row starts),
+    skipping comment lines (``# ...``); the numbers count every line of the file from 1."""
+    numbers: list[int] = []  # the file's line number of each line given to the CSV reader
+
+    def lines() -> Any:
+        for number, line in enumerate(fh, 1):
+            if line.lstrip().startswith("#"):
+                continue
+            numbers.append(number)
+            yield line
+
+    reader = csv.reader(lines())
+    out: list[tuple[int, list[str]]] = []
+    while True:
+        before = len(numbers)
+        try:
+            row = next(reader)
+        except StopIteration:
+            return out
+        except csv.Error as exc:
+            line = numbers[-1] if numbers else 1
+            raise ParameterError(f"data {source}, line {line}: not valid CSV ({exc})") from None
+        out.append((numbers[before], row))
 
 
 @dataclass(frozen=True)
 class Experiment:
-    """The conditions of one experiment: its canonical parameter values and initial state."""
+    """The conditions of one experiment: its canonical parameter values and initial state.
+
+    ``where`` says where they were given, for messages (``config 'fit.toml'
+    [experiments.slow]``, or ``experiments['slow']`` from Python); empty: not known.
+    """
 
     values: dict[str, Any]
     ic: str | None = None
+    where: str = ""
+
+
+def _table_name(name: str) -> str:
+    """``[experiments.NAME]`` as TOML writes it (quoted where NAME is not a bare key)."""
+    bare = name and all(c.isascii() and (c.isalnum() or c in "-_") for c in name)
+    return f"[experiments.{name}]" if bare else f"[experiments.{json.dumps(name)}]"
+
+
+def _table_value(key: str, value: Any, where: str) -> None:
+    """Refuse a value of an experiment table that cannot be a value of ``key`` at all (ranges
+    and combinations are checked where the experiment's parameters are built, with ``where``)."""
+    if key not in FITTABLE:  # closure, pressure, shear: names of model choices
+        if not isinstance(value, str):
+            raise ParameterError(f"{where}: {key} must be text (a name), got {value!r}")
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ParameterError(f"{where}: {key} must be a real number, got {value!r}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise ParameterError(f"{where}: {key} must be a real number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ParameterError(f"{where}: {key} must be finite, got {value!r}")
 
 
 def read_fit_config(
@@ -269,29 +354,59 @@ def read_fit_config(
     """A ``granmix fit`` TOML file: what :func:`~granmix.io.config.load_config` accepts, plus
     ``[experiments.NAME]`` tables of canonical parameters (and ``ic``) for each experiment.
 
-    Returns (parameter values, run settings, experiments by name).
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML file.
+
+    Returns
+    -------
+    tuple of (dict, dict, dict of str to Experiment)
+        The parameter values, the run settings and the experiments by name (each knowing its
+        file and table, for later messages).
+
+    Raises
+    ------
+    ParameterError
+        One line naming the file and, for a problem inside an experiment's table, the table
+        (``config 'fit.toml' [experiments.slow]: u0 must be a real number, got 'fast'``).
     """
     raw = dict(read_toml(path))
     tables = raw.pop("experiments", {})
     where = f"config {os.fspath(path)!r}"
-    if not isinstance(tables, dict) or not all(isinstance(v, dict) for v in tables.values()):
+    if not isinstance(tables, dict):
         raise ParameterError(f"{where}: [experiments] must hold tables [experiments.NAME]")
+    for name, table in tables.items():
+        if not isinstance(table, dict):
+            raise ParameterError(
+                f"{where}: experiments.{name} = {table!r} is not a table: give the conditions "
+                f"of experiment {name!r} as a table {_table_name(str(name))}"
+            )
     params, run = config_values(raw, path)
     names = set(Parameters.field_names())
+    for key, value in params.items():
+        if key not in names:  # the N-species arrays (diameters = [...]) load_config accepts
+            raise ParameterError(
+                f"{where}: {key} describes an N-species mixture; granmix fit fits the bidisperse "
+                "model only (use size_ratio, d_large, small_fraction)"
+            )
+        _table_value(key, value, where)
     experiments: dict[str, Experiment] = {}
     for name, table in tables.items():
         table = dict(table)
+        here = f"{where} {_table_name(str(name))}"
         ic = table.pop("ic", None)
         if ic is not None and ic not in INITIAL_CONDITIONS:
             raise ParameterError(
-                f"{where}: [experiments.{name}] ic={ic!r} is not known; choose one of: "
-                f"{', '.join(INITIAL_CONDITIONS)}"
+                f"{here}: ic={ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
             )
         unknown = sorted(set(table) - names)
         if unknown:
             raise ParameterError(
-                f"{where}: [experiments.{name}] unknown key {unknown[0]!r}; accepted: ic and "
-                "the canonical parameter names"
+                f"{here}: unknown key {unknown[0]!r}; accepted: ic and the canonical parameter "
+                "names"
             )
-        experiments[str(name)] = Experiment(table, ic)
+        for key, value in table.items():
+            _table_value(key, value, here)
+        experiments[str(name)] = Experiment(table, ic, where=here)
     return params, run, experiments

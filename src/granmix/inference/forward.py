@@ -42,6 +42,11 @@ SLAB_NODES = 12
 FIT_SOLVER = Solver(rtol=1e-8, atol=1e-11)
 
 
+def _where(name: str, exp: Experiment) -> str:
+    """Where the conditions of experiment ``name`` were given, for messages."""
+    return exp.where or f"experiments[{name!r}]"
+
+
 class ForwardModel:
     """phi_s at the data rows as a function of the fitted values.
 
@@ -83,21 +88,35 @@ class ForwardModel:
         self.names = data.experiments
         extra = sorted(set(experiments) - set(self.names))
         if extra:
+            known = (
+                "the data have no experiment column"
+                if self.names == [""]
+                else f"experiments in the data: {', '.join(repr(n) for n in self.names)}"
+            )
             raise ParameterError(
-                f"config: [experiments.{extra[0]}] has no rows in the data (experiments in the "
-                f"data: {', '.join(repr(n) for n in self.names)})"
+                f"{_where(extra[0], experiments[extra[0]])}: experiment {extra[0]!r} has no rows "
+                f"in the data ({known})"
             )
         self.base: dict[str, Parameters] = {}
         self.ic: dict[str, str] = {}
         for name in self.names:
             exp = experiments.get(name, Experiment({}))
+            where = _where(name, exp)
             both = sorted(set(exp.values) & set(space.names))
             if both:
                 raise ParameterError(
-                    f"{both[0]} is both fitted (--fit) and fixed by [experiments.{name}]; "
-                    "fit it or fix it, not both"
+                    f"{both[0]} is both fitted (--fit) and fixed by {where}; fit it or fix it, "
+                    "not both"
                 )
-            self.base[name] = Parameters.from_mapping(exp.values, base)
+            if exp.ic is not None and exp.ic not in INITIAL_CONDITIONS:
+                raise ParameterError(
+                    f"{where}: ic={exp.ic!r} is not known; choose one of: "
+                    f"{', '.join(INITIAL_CONDITIONS)}"
+                )
+            try:
+                self.base[name] = Parameters.from_mapping(exp.values, base)
+            except ParameterError as exc:
+                raise ParameterError(f"{where}: {exc}") from None
             self.ic[name] = exp.ic or ic
         for name, p in self.base.items():
             if make_closure(p).shear_profile.has_static_base:

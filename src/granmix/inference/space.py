@@ -36,11 +36,40 @@ class Space:
     names: tuple[str, ...]
 
     @classmethod
-    def of(cls, names: Sequence[str]) -> Space:
-        """Check ``names`` (known, numeric, each once)."""
-        names = tuple(n.strip() for n in names)
-        if not names or any(not n for n in names):
+    def of(cls, names: Sequence[str] | str) -> Space:
+        """Check ``names`` (known, numeric, each once).
+
+        Parameters
+        ----------
+        names
+            The fitted names: a sequence, or one comma-separated string (``"A,B,E"``, as
+            ``--fit`` takes them). Surrounding spaces are dropped.
+
+        Raises
+        ------
+        ParameterError
+            No name at all, an empty name (``"B,"``, ``"A,,E"``: its position, counting from 1),
+            a name that is not text, an unknown or non-numeric name, or a name given twice.
+        """
+        try:
+            items = names.split(",") if isinstance(names, str) else list(names)
+        except TypeError:
+            raise ParameterError(
+                f"--fit: expected parameter names (e.g. 'A,B,E'), got {names!r}"
+            ) from None
+        for n in items:
+            if not isinstance(n, str):
+                raise ParameterError(f"--fit: parameter names must be text, got {n!r}")
+        given = ",".join(items)
+        names = tuple(n.strip() for n in items)
+        if not any(names):
             raise ParameterError("--fit needs at least one parameter name, e.g. --fit A,B,E")
+        for i, n in enumerate(names, 1):
+            if not n:
+                raise ParameterError(
+                    f"--fit has an empty name at position {i} in {given!r}: give names separated "
+                    "by single commas, e.g. --fit A,B,E"
+                )
         for n in names:
             if n not in Parameters.field_names():
                 raise ParameterError(

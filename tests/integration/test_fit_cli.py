@@ -83,6 +83,10 @@ GOOD = "t,z,phi_s,sigma\ninf,0.01,0.9,0.02\ninf,0.05,0.5,0.02\ninf,0.08,0.1,0.02
         (GOOD, ["--fit", "size_ratio", "--size-ratio", "2.5"], "both fitted"),
         (GOOD, ["--fit", "B", "--start", "E=1"], "not a fitted parameter"),
         (GOOD, ["--method", "mcmc", "--walkers", "3"], "walkers=3 must be even"),
+        (GOOD, ["--fit", "B,E", "--method", "mcmc", "--walkers", "2"], ">= 2 x 2"),
+        (GOOD, ["--fit", "B,"], "--fit has an empty name at position 2 in 'B,'"),
+        ("t,z,phi_s,z\ninf,0.01,0.9,0.01\n", [], "column 'z' is named twice"),
+        ("t,z,phi_s\ninf,0.01,0.9\ninf,0.02,1.9\n", [], "line 3: phi_s=1.9 is outside"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_no_file(tmp_path, capsys, text, args, expect):
@@ -127,3 +131,41 @@ def test_two_experiments_with_their_own_conditions(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main([*args[:-1], str(tmp_path / "wrong.nc")])
     assert "POOR FIT" in capsys.readouterr().out
+
+
+def test_config_errors_name_the_file_and_the_table(tmp_path, capsys):
+    csv = tmp_path / "data.csv"
+    csv.write_text(GOOD)
+    cfg = tmp_path / "fit1.toml"
+    cfg.write_text('[experiments.slow]\nu0 = "fast"\n')
+    out = tmp_path / "fit.nc"
+    with pytest.raises(SystemExit) as exc:
+        main(["fit", "--data", str(csv), "--fit", "B", "--config", str(cfg), "--out", str(out)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"granmix: error: config {str(cfg)!r} [experiments.slow]: u0 must be a real number, "
+        "got 'fast'"
+    ]
+    assert not out.exists()
+
+
+def test_a_short_mcmc_chain_is_reported_as_not_converged(tmp_path, capsys):
+    pytest.importorskip("emcee")
+    from granmix.inference.mcmc import ConvergenceWarning
+
+    z = np.linspace(0.02, 0.98, 15) * H
+    csv = _write(tmp_path / "steady.csv", synthetic_data(TRUTH, [np.inf], z, sigma=0.02, seed=5))
+    out = tmp_path / "fo.nc"
+    args = ["fit", "--data", str(csv), "--out", str(out), "--nz", "60", "--fit", "B"]
+    with pytest.raises(SystemExit) as exc, pytest.warns(ConvergenceWarning, match="NOT CONVERGED"):
+        main([*args, "--method", "mcmc", "--walkers", "2", "--steps", "3"])
+    assert exc.value.code == 0
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    row = next(line for line in lines if line.strip().startswith("B "))
+    assert row.split()[-1] == "unconverged"
+    assert any(line.startswith("  note: NOT CONVERGED") for line in lines)
+    assert "autocorrelation time 0 steps" not in captured.out
+    ds = open_dataset(out)
+    assert ds.attrs["mcmc_converged"] == 0

@@ -3,7 +3,8 @@
 :func:`plot_fit` draws the data with error bars against the best-fit model at the data points
 (one colour per measured profile: an experiment at one time) and the normalised residuals
 against height; with posterior samples (``--method mcmc``) also a corner plot
-(``<name>_corner.<suffix>``, the ``corner`` package of the ``mcmc`` extra).
+(``<name>_corner.<suffix>``, the ``corner`` package of the ``mcmc`` extra). A posterior whose
+chain did not converge (``mcmc_converged = 0``) says so in the title of both figures.
 """
 
 from __future__ import annotations
@@ -56,8 +57,11 @@ def fit_figure(ds: xr.Dataset) -> Figure:
             ds["parameter"].values, ds["estimate"].values, ds["identifiable"].values, strict=True
         )
     ]
+    unconverged = int(ds.attrs.get("mcmc_converged", 1)) == 0
     fig.suptitle(
-        f"{ds.attrs['method']}: "
+        f"{ds.attrs['method']}"
+        + (" (chain NOT CONVERGED: numbers not reliable)" if unconverged else "")
+        + ": "
         + ", ".join(text)
         + f"; chi2/dof = {ds.attrs['chi2_per_dof']:.3g}",
         fontsize=9,
@@ -89,6 +93,8 @@ def plot_fit(ds: xr.Dataset, path: str | os.PathLike) -> list[Path]:
 
         names = [str(n) for n in ds["fitted"].values]
         fig = corner.corner(ds["posterior"].values, labels=names, quantiles=[0.025, 0.5, 0.975])
+        if int(ds.attrs.get("mcmc_converged", 1)) == 0:
+            fig.suptitle("chain NOT CONVERGED: these samples are not the posterior", fontsize=9)
         out = corner_path(path)
         _save(fig, out)
         written.append(out)

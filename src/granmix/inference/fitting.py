@@ -33,13 +33,17 @@ METHODS = ("lsq", "mcmc")
 
 def _experiments(experiments: Mapping[str, Any] | None) -> dict[str, Experiment]:
     out: dict[str, Experiment] = {}
+    if experiments is not None and not isinstance(experiments, Mapping):
+        raise ParameterError(
+            f"experiments must be a mapping of experiment names to conditions, got {experiments!r}"
+        )
     for name, value in (experiments or {}).items():
         if isinstance(value, Experiment):
             out[str(name)] = value
         elif isinstance(value, Mapping):
             values = dict(value)
             ic = values.pop("ic", None)
-            out[str(name)] = Experiment(values, ic)
+            out[str(name)] = Experiment(values, ic, where=f"experiments[{str(name)!r}]")
         else:
             raise ParameterError(f"experiments[{name!r}] must be a mapping of canonical names")
     return out
@@ -81,18 +85,32 @@ def fit(
     solver
         Tolerances of the transient runs (default :data:`~granmix.inference.forward.FIT_SOLVER`).
     walkers, steps, seed
-        The ensemble of ``method="mcmc"``.
+        The ensemble of ``method="mcmc"``: walkers even and >= 2 x the fitted names, steps >= 3
+        (the first third is burn-in). A chain shorter than 50 autocorrelation times after
+        burn-in (emcee's rule) is flagged: a
+        :class:`~granmix.inference.mcmc.ConvergenceWarning`, ``converged=False`` and a note
+        starting ``NOT CONVERGED`` in the result.
 
     Returns
     -------
     FitResult
         Estimates, standard errors, 95 % intervals, identifiability, correlations, the data and
         the model there; ``.to_dataset()`` is the ``fit.nc`` contract, ``.summary()`` one screen.
+
+    Raises
+    ------
+    ParameterError
+        One line for each kind of bad input: names (``--fit``), data, experiments, ensemble.
+
+    Warns
+    -----
+    granmix.inference.mcmc.ConvergenceWarning
+        With ``method="mcmc"``, when the chain is too short to trust (the result says so too).
     """
     start_time = time.perf_counter()
     if method not in METHODS:
         raise ParameterError(f"method={method!r} is not known; choose one of: {', '.join(METHODS)}")
-    space = Space.of(names.split(",") if isinstance(names, str) else list(names))
+    space = Space.of(names)
     if method == "mcmc":
         from .mcmc import check_ensemble
 
@@ -129,8 +147,13 @@ def fit(
         notes.append(
             f"posterior: {walkers} walkers x {steps} steps, first {posterior.burn} dropped, "
             f"acceptance {posterior.acceptance:.2f}, autocorrelation time "
-            f"{np.nanmax(posterior.tau):.3g} steps; flat prior in the fitting coordinates on "
-            f"+-{MAX_SPAN:g} around the least-squares estimate"
+            + (
+                f"{posterior.autocorr_time:.3g} steps"
+                if np.isfinite(posterior.autocorr_time)
+                else "not available"
+            )
+            + f"; flat prior in the fitting coordinates on +-{MAX_SPAN:g} around the "
+            "least-squares estimate"
         )
     estimate, se, lo, hi, ident = (np.array(col) for col in zip(*rows, strict=True))
     model = forward.predict(space.to_x(ls.theta))[0]
@@ -142,6 +165,8 @@ def fit(
             f"s = {np.sqrt(ls.scale2):.4g} (so chi2/dof = 1 by construction; the runs test on "
             "the residual signs judges the fit)",
         )
+    if posterior is not None and not posterior.converged:
+        notes.insert(0, posterior.diagnosis)  # first: it qualifies every number above
     groups = [rows_[np.argsort(data.z[rows_])] for rows_ in _profiles(data)]
     return FitResult(
         names=[q.name for q in quantities],
@@ -164,6 +189,8 @@ def fit(
         sigma_estimated=ls.sigma_estimated,
         notes=notes,
         samples=None if posterior is None else space.to_x(posterior.theta),
+        converged=None if posterior is None else posterior.converged,
+        autocorr_time=None if posterior is None else posterior.autocorr_time,
         n_model_runs=forward.n_runs + forward.n_steady,
         wall_time=time.perf_counter() - start_time,
     )

@@ -6,7 +6,16 @@ fitted names, then any identifiable combination such as ``B_over_A``); variables
 (parameter x parameter_j); on the ``point`` axis the data (``t_data``, ``z_data``,
 ``phi_s_data``, ``sigma_data``, ``dz_data``, ``experiment``), the best-fit model ``phi_s_model``
 and the ``residual``; attributes ``chi2``, ``dof``, ``chi2_per_dof``, ``p_value``, ``method``,
-``granmix_version``, the fixed parameters and the notes.
+``granmix_version``, the fixed parameters and the notes; with ``method="mcmc"`` also
+``mcmc_converged`` (1/0) and ``autocorr_time`` [steps, NaN: not available].
+
+With ``method="mcmc"`` the estimates and intervals are quantiles of a Markov chain, and mean
+something only when the chain is long enough (:mod:`granmix.inference.mcmc`: at least 50
+autocorrelation times after burn-in). When it is not, ``converged`` is False, the first note
+starts ``NOT CONVERGED`` and the summary's identifiable column reads ``unconverged`` instead of
+``yes``. ``identifiable`` itself keeps saying what the least-squares analysis (rank of the
+sensitivity matrix, profile likelihood) found the data determine; in ``fit.nc`` read it together
+with ``mcmc_converged``.
 """
 
 from __future__ import annotations
@@ -59,6 +68,13 @@ class FitResult:
         The best-fit parameters of each experiment.
     samples : ndarray or None
         Posterior samples (samples, fitted) with ``method="mcmc"``.
+    converged : bool or None
+        With ``method="mcmc"``: whether the chain after burn-in is at least 50 autocorrelation
+        times long (emcee's rule); when False the estimates, standard errors and intervals are
+        not reliable. None with ``method="lsq"`` (no chain).
+    autocorr_time : float or None
+        With ``method="mcmc"``: the longest integrated autocorrelation time of the chain
+        [steps], NaN where it cannot be estimated. None with ``method="lsq"``.
     """
 
     names: list[str]  #: the rows: fitted names, then identifiable combinations
@@ -82,6 +98,10 @@ class FitResult:
     notes: list[str] = field(default_factory=list)
     #: posterior samples of the fitted names (``method="mcmc"``), shape (samples, fitted)
     samples: Array | None = None
+    #: mcmc: whether the chain is long enough to trust (None: lsq, no chain)
+    converged: bool | None = None
+    #: mcmc: the longest autocorrelation time [steps] (NaN: not available; None: lsq)
+    autocorr_time: float | None = None
     n_model_runs: int = 0
     wall_time: float = 0.0
 
@@ -98,6 +118,13 @@ class FitResult:
         """True when chi^2 (sigma given) or the runs test (sigma estimated) rejects the model."""
         p = self.p_value if self.sigma_estimated is None else self.runs_p
         return bool(np.isfinite(p) and p < POOR_FIT_P)
+
+    def verdict(self, i: int) -> str:
+        """The summary's identifiable column of row ``i``: ``yes``, ``NO``, or ``unconverged``
+        (identifiable, but the chain that gave its numbers is too short to trust)."""
+        if not self.identifiable[i]:
+            return "NO"
+        return "unconverged" if self.converged is False else "yes"
 
     def __getitem__(self, name: str) -> float:
         """The estimate of ``name`` (a fitted name or a combination row)."""
@@ -146,6 +173,11 @@ class FitResult:
         }
         if self.sigma_estimated is not None:
             attrs["sigma_estimated"] = self.sigma_estimated
+        if self.converged is not None:
+            attrs["mcmc_converged"] = int(self.converged)
+            attrs["autocorr_time"] = (
+                float("nan") if self.autocorr_time is None else float(self.autocorr_time)
+            )
         coords = {
             "parameter": variable("parameter", np.array(self.names), dtype=None),
             "parameter_j": variable("parameter_j", np.array(self.names), dtype=None),
@@ -166,10 +198,9 @@ class FitResult:
             f"{'95% low':>11s} {'95% high':>11s}  identifiable",
         ]
         for i, name in enumerate(self.names):
-            ok = bool(self.identifiable[i])
             lines.append(
                 f"  {name:14s} {self.estimate[i]:12.5g} {self.std_error[i]:11.4g} "
-                f"{self.ci_low[i]:11.4g} {self.ci_high[i]:11.4g}  {'yes' if ok else 'NO'}"
+                f"{self.ci_low[i]:11.4g} {self.ci_high[i]:11.4g}  {self.verdict(i)}"
             )
         lines.append(
             f"  chi2 = {self.chi2:.5g}, dof = {self.dof}, chi2/dof = {self.chi2_per_dof:.4g}"

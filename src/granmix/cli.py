@@ -338,8 +338,9 @@ def _run_mixture(
         f"{tr.n_steps} steps ({tr.n_rhs} RHS, {tr.wall_time:.3f} s)"
     )
     model = result.model
+    marks = ["<" if sep else "=" for sep in model.pair_segregates]
     order = str(int(model.order[0])) + "".join(
-        f" {'<' if sep else '='} {int(i)}" for sep, i in zip(model.pair_segregates, model.order[1:])
+        f" {mark} {int(i)}" for mark, i in zip(marks, model.order[1:], strict=True)
     )
     same = "; = : species that do not segregate" if not all(model.pair_segregates) else ""
     click.echo(f"  steady order    {order} (bottom to top{same})")

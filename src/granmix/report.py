@@ -77,6 +77,7 @@ def window_exponents(
 
 def _windows_text(fits: list[tuple[float, float, int]], above: bool) -> str:
     sign = ">" if above else "<"
+
     def edge(w: float) -> str:
         return "Pe_c" if w == 1 else f"{w:g} Pe_c"
 
@@ -305,9 +306,10 @@ def claim_lithostatic_converges(study: xr.Dataset) -> Claim:
 def claim_lithostatic_simulated(study: xr.Dataset) -> Claim | None:
     """The simulated lithostatic layer (beyond the paper's runs) against eq. (delta_m_Pe_eff):
     median relative gap <= 10 % reproduced, <= 30 % partly. None without lithostatic runs."""
-    if "delta_m_lithostatic" not in study or not np.isfinite(
-        study["delta_m_lithostatic"].values
-    ).any():
+    if (
+        "delta_m_lithostatic" not in study
+        or not np.isfinite(study["delta_m_lithostatic"].values).any()
+    ):
         return None
     rd = study["size_ratio"].values
     lith = _row(study, "delta_m_lithostatic_estimate", "stable")

@@ -409,9 +409,7 @@ def serial_results(tmp_path_factory):
     return res.datasets()
 
 
-def test_process_pool_gives_the_same_results_as_in_process(
-    serial_results, tmp_path, monkeypatch
-):
+def test_process_pool_gives_the_same_results_as_in_process(serial_results, tmp_path, monkeypatch):
     import granmix.study.cases as cases
 
     monkeypatch.setattr(cases, "POLL_SECONDS", 0.01)  # waits that time out, and go on waiting

@@ -87,9 +87,7 @@ def test_full_step_records_end_the_run_with_a_plain_message(monkeypatch):
 )
 def test_any_decades_give_results_in_range_or_a_granmix_error(lr, la, lb, le, lp, k):
     try:
-        p = Parameters(
-            size_ratio=10**lr, A=10**la, B=10**lb, E=10**le, p0=10**lp, small_fraction=k
-        )
+        p = Parameters(size_ratio=10**lr, A=10**la, B=10**lb, E=10**le, p0=10**lp, small_fraction=k)
         closure = make_closure(p)
         pe = closure.Pe
         assert math.isfinite(pe) and pe >= 0

@@ -71,7 +71,7 @@ def test_the_temporary_file_is_in_the_same_folder_and_replaced(tmp_path, monkeyp
 
     monkeypatch.setattr(atomic.os, "replace", spy)
     write_text_atomic(tmp_path / "r.md", "new")
-    (src, dst), = seen
+    ((src, dst),) = seen
     assert os.path.dirname(src) == os.path.dirname(dst) == str(tmp_path)
     assert os.path.basename(src).startswith(".r.md.") and src.endswith(".tmp")
 

@@ -80,8 +80,10 @@ def mixture_parameters(
         )
     closure = None
     name = rest.get("closure")
-    if mixture is not None and "closure" in rest and (
-        not isinstance(name, str) or name.strip() not in MIXTURE_CLOSURE_REGISTRY
+    if (
+        mixture is not None
+        and "closure" in rest
+        and (not isinstance(name, str) or name.strip() not in MIXTURE_CLOSURE_REGISTRY)
     ):
         raise ParameterError(
             f"closure={name!r} has no N-species form; choose one of: "

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import gc
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -633,7 +634,14 @@ def verify(quick: bool) -> None:
 )
 @click.option("--nz", type=int, default=None, help="Cells of the transient runs.")
 @click.option("--walkers", type=int, default=32, show_default=True, help="mcmc walkers.")
-@click.option("--steps", type=int, default=300, show_default=True, help="mcmc steps.")
+@click.option(
+    "--steps",
+    type=int,
+    default=300,
+    show_default=True,
+    help="mcmc steps (the first third is burn-in; a chain shorter than 50 autocorrelation times "
+    "after it is reported NOT CONVERGED, with the steps it needs at least).",
+)
 @click.option("--seed", type=int, default=0, show_default=True, help="mcmc seed.")
 def fit_cmd(
     data, names, size_ratio, ic, params, starts, config, out, plot, method, nz, walkers, steps,
@@ -642,6 +650,7 @@ def fit_cmd(
     """Fit canonical parameters (A, B, E, ...) to measured phi_s profiles, with intervals."""
     from .inference.data import read_data, read_fit_config
     from .inference.fitting import fit
+    from .inference.mcmc import ConvergenceWarning
     from .inference.space import Space
     from .io.netcdf import write_netcdf
 
@@ -688,18 +697,21 @@ def fit_cmd(
                     "pip install 'granmix[mcmc]'"
                 ) from None
     measured = read_data(data)
-    result = fit(
-        measured,
-        space.names,
-        params=p,
-        experiments=experiments,
-        ic=ic or settings.get("ic", "stable"),
-        nz=nz if nz is not None else settings.get("nz"),
-        method=method,
-        walkers=walkers,
-        steps=steps,
-        seed=seed,
-    )
+    with warnings.catch_warnings():
+        # an unconverged chain is said once, in the summary's first note (NOT CONVERGED)
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        result = fit(
+            measured,
+            space.names,
+            params=p,
+            experiments=experiments,
+            ic=ic or settings.get("ic", "stable"),
+            nz=nz if nz is not None else settings.get("nz"),
+            method=method,
+            walkers=walkers,
+            steps=steps,
+            seed=seed,
+        )
     click.echo(result.summary())
     write_netcdf(result.to_dataset(), out)
     click.echo(f"wrote {out}")

@@ -250,7 +250,11 @@ def read_data(path: str | os.PathLike) -> FitData:
     at = f"data {source}, line {header_line} (the header)"
     unknown = [h for h in header if h not in COLUMNS]
     if unknown:
-        raise ParameterError(f"{at}: unknown column {unknown[0]!r}; accepted: {', '.join(COLUMNS)}")
+        sep = next((c for c in ";\t|" if c in unknown[0]), None)
+        hint = f" (the columns look separated by {sep!r}: separate them by commas)" if sep else ""
+        raise ParameterError(
+            f"{at}: unknown column {unknown[0]!r}; accepted: {', '.join(COLUMNS)}{hint}"
+        )
     twice = [h for i, h in enumerate(header) if h in header[:i]]
     if twice:
         where = [i + 1 for i, h in enumerate(header) if h == twice[0]]

@@ -262,6 +262,31 @@ BAD_SWEEP = [
     ("[sweep]\nt_end = nan\n", "t_end=nan is outside"),
     ("[[cases]]\nt_end = inf\n", "t_end=inf is outside"),
     ("[sweep]\nic = [3]\n", "ic=3 is not known"),
+    # each error names its table and key; a wrong type is not called a range error
+    ("[sweep]\nt_end = [1000.0]\n", "[sweep] t_end must be a number of seconds in (0, inf)"),
+    ("[sweep]\nt_end = 'abc'\n", "[sweep] t_end must be a number of seconds in (0, inf)"),
+    ("[[cases]]\nt_end = {a = 1}\n", "[[cases]] entry 1: t_end must be a number of seconds"),
+    ("[sweep]\nnz = []\n[sweep.grid]\nsize_ratio = [2.0]\n", "[sweep] nz must be a non-empty"),
+    ("[sweep]\nic = []\nnz = [60]\n", "[sweep] ic must be a non-empty list (one of: stable"),
+    ("[sweep]\nmethod = []\n", "[sweep] method must be a non-empty list"),
+    ("[sweep]\nmethod = [['BDF']]\n", "[sweep] method=['BDF'] is not known"),
+    ("[[cases]]\nmethod = ['BDF']\n", "[[cases]] entry 1: method=['BDF'] is not known"),
+    ("[[cases]]\nnz = true\n", "[[cases]] entry 1: nz=True must be a whole number"),
+    ("[parameters]\nE = [1.0, 2.0]\n[sweep]\n", "[parameters] E must be a real number"),
+    ("[parameters]\np0 = 'abc'\n[sweep]\n", "[parameters] p0 must be a real number"),
+    ("[parameters]\nE = -1\n[sweep]\n", "[parameters] E=-1 is outside"),
+    ("[sweep.grid]\nsize_ratio = [2.0, 0.5]\n", "[sweep.grid] point size_ratio=0.5: size_ratio="),
+    ("[sweep.grid]\npressure = [1.0]\n", "[sweep.grid] pressure must be a name (a string)"),
+    ("[[cases]]\nclosure = true\n", "[[cases]] entry 1: closure must be a name (a string)"),
+    ("[sweep.grid]\nic = ['stable']\n", "[sweep.grid] ic is a run setting, not a parameter"),
+    ("[sweep]\nexact = false\n", "'exact'; accepted: ic, nz, method, t_end, grid (exact is for N"),
+    ("[[cases]]\ncolour = 1\n", "[[cases]] entry 1: unknown key 'colour'; accepted: size_ratio"),
+    # shear = "profile" needs a measured profile, which a sweep cannot give
+    ("[parameters]\nshear = 'profile'\n[sweep]\n", '[parameters] shear = "profile" is not av'),
+    ("[sweep.grid]\nshear = ['band', 'profile']\n", "[sweep.grid] point shear='profile': shear"),
+    ("[[cases]]\nshear_profile = 'gdot.csv'\n", "shear_profile is not available in sweeps"),
+    ("[sweep]\nshear_profile = 'gdot.csv'\n", "[sweep] shear_profile is not available in sw"),
+    ("[[cases]]\ninitial_profile = [0.5]\n", "initial_profile is not available in sweeps"),
 ]
 
 

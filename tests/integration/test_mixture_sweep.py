@@ -198,6 +198,84 @@ BAD = {
     "closure": (_BASE + '[[cases]]\nclosure = "nonsense"\n', "closure"),
     "flat grid": (_BASE + "[sweep.grid]\nfractions = [0.2, 0.8]\n", "must be a list of lists"),
     "mixed file": ("[[cases]]\nsize_ratio = 2.0\n[[cases]]\n" + _TERNARY, "one kind of case"),
+    # every field of a case, of the wrong type: one line naming the table and the key
+    "t_end list": (
+        _BASE + "[sweep]\nt_end = [1e300]\n[sweep.grid]\nE = [1.0, 1e6]\n",
+        "[sweep] t_end must be a number of seconds in (0, inf), got [1e+300]",
+    ),
+    "t_end list in a case": (
+        f"[[cases]]\n{_TERNARY}t_end = [1000.0]\n",
+        "[[cases]] entry 1: t_end must be a number of seconds in (0, inf), got [1000.0]",
+    ),
+    "t_end table in a case": (
+        f"[[cases]]\n{_TERNARY}t_end = {{a = 1}}\n",
+        "[[cases]] entry 1: t_end must be a number of seconds in (0, inf), got {'a': 1}",
+    ),
+    "t_end string": (_BASE + '[sweep]\nt_end = "abc"\n', "[sweep] t_end must be a number"),
+    "t_end boolean": (_BASE + "[sweep]\nt_end = true\n", "[sweep] t_end must be a number"),
+    "nz list in a case": (f"[[cases]]\n{_TERNARY}nz = [60]\n", "entry 1: nz=[60] must be a whole"),
+    "nz boolean": (_BASE + "[sweep]\nnz = true\n", "[sweep] nz=True must be a whole number"),
+    "method list in a case": (
+        f'[[cases]]\n{_TERNARY}method = ["BDF"]\n',
+        "[[cases]] entry 1: method=['BDF'] is not known",
+    ),
+    "method table": (_BASE + "[sweep]\nmethod = {a = 1}\n", "[sweep] method={'a': 1} is not"),
+    "ic list in a case": (
+        f'[[cases]]\n{_TERNARY}ic = ["stable"]\n',
+        "[[cases]] entry 1: ic=['stable'] is not known",
+    ),
+    "exact string": (_BASE + '[sweep]\nexact = "no"\n', "[sweep] exact='no' must be true or"),
+    "exact number": (f"[[cases]]\n{_TERNARY}exact = 1\n", "entry 1: exact=1 must be true or false"),
+    "closure list": (
+        _BASE + '[[cases]]\nclosure = ["schlick2016"]\n',
+        "[[cases]] entry 1: closure must be a name (a string), one of: trewhela2021, constant, "
+        "schlick2016",
+    ),
+    "closure of two species only": (
+        _BASE + '[sweep.grid]\nclosure = ["schlick2015"]\n',
+        "[sweep.grid] closure='schlick2015' has no N-species form",
+    ),
+    "parameter list": (
+        _BASE + "E = [1.0, 2.0]\n[sweep]\n",
+        "[parameters] E must be a real number, got [1.0, 2.0]",
+    ),
+    "parameter string": (_BASE + 'p0 = "abc"\n[sweep]\n', "[parameters] p0 must be a real number"),
+    "parameter out of range": (
+        _BASE + "E = -1.0\n[sweep]\n[sweep.grid]\nA = [0.1, 0.2]\n",
+        "[parameters] E=-1 is outside",
+    ),
+    "grid boolean": (_BASE + "[sweep.grid]\nE = [true]\n", "[sweep.grid] E must be a real number"),
+    "grid out of range": (
+        _BASE + "[sweep.grid]\nE = [1.0, -1.0]\n",
+        "[sweep.grid] point E=-1: E=-1 is outside",
+    ),
+    "grid composition": (
+        _BASE + "[sweep.grid]\nfractions = [[0.4, 0.3, 0.4]]\n",
+        "[sweep.grid] point fractions=[0.4, 0.3, 0.4]: fractions sum to 1.1",
+    ),
+    "empty nz": (_BASE + "[sweep]\nnz = []\n", "[sweep] nz must be a non-empty list"),
+    "empty ic": (_BASE + "[sweep]\nic = []\n", "[sweep] ic must be a non-empty list"),
+    # [sweep] without [sweep.grid] is one case of the [parameters] values (bidisperse here)
+    "sweep without grid": (
+        "[sweep]\nnz = [60]\nexact = false\n[[cases]]\nsize_ratio = 2.0\n[[cases]]\n" + _TERNARY,
+        "[sweep] has no [sweep.grid], so it adds one case of the [parameters] values",
+    ),
+    "shear profile file": (
+        f'[[cases]]\n{_TERNARY}shear = "profile"\nshear_profile = "gdot.csv"\n',
+        "[[cases]] entry 1: shear_profile is not available in sweeps",
+    ),
+    "shear profile": (
+        _BASE + 'shear = "profile"\n[sweep.grid]\nA = [0.108]\n',
+        '[parameters] shear = "profile" is not available in sweeps',
+    ),
+    "shear profile in a case": (
+        f'[[cases]]\n{_TERNARY}shear = "profile"\n',
+        '[[cases]] entry 1: shear = "profile" is not available in sweeps',
+    ),
+    "initial profile": (
+        f'[[cases]]\n{_TERNARY}initial_profile = "phi0.csv"\n',
+        "[[cases]] entry 1: initial_profile is not available in sweeps",
+    ),
 }
 
 

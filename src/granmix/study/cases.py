@@ -38,9 +38,9 @@ import xarray as xr
 from .._signals import Terminated, received
 from ..initial import INITIAL_CONDITIONS
 from ..io.lock import folder_lock
-from ..params import ParameterError, Parameters
+from ..params import CLOSURES, PRESSURES, SHEARS, ParameterError, Parameters
 from ..runs.dataset import run_to_dataset
-from ..solvers import Solver
+from ..solvers import METHODS, Solver
 from ..variables import Dims, variable
 
 __all__ = [
@@ -56,13 +56,71 @@ __all__ = [
 ]
 
 
-def _real(value: Any, name: str) -> float:
+# ---------------------------------------------------------------------------- run settings
+
+
+def checked_t_end(value: Any) -> float | None:
+    """``value`` as an end time in seconds (a float in (0, inf)), or None (to steady state).
+
+    Parameters
+    ----------
+    value : Any
+        The end time as given (a sweep file's ``t_end``).
+
+    Returns
+    -------
+    float or None
+
+    Raises
+    ------
+    ParameterError
+        For a value that is not a number (a string, a boolean, a list, a table) or lies outside
+        (0, inf).
+    """
+    if value is None:
+        return None
+    why = f"t_end must be a number of seconds in (0, inf), got {value!r}"
     if isinstance(value, (bool, str, bytes)):
-        raise ParameterError(f"{name} must be a number, got {value!r}")
+        raise ParameterError(why)
     try:
-        return float(value)
+        t_end = float(value)
     except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+        raise ParameterError(why) from None
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end={value!r} is outside the accepted range (0, inf) seconds")
+    return t_end
+
+
+def checked_nz(value: Any) -> int:
+    """``value`` as a number of cells: an integer or an integral float, never a string,
+    a boolean or a list (the grid's own range is checked where the grid is built)."""
+    integral = isinstance(value, float) and value.is_integer()
+    if isinstance(value, bool) or not (isinstance(value, (int, np.integer)) or integral):
+        raise ParameterError(f"nz={value!r} must be a whole number of cells")
+    return int(value)
+
+
+def checked_ic(value: Any, starts: Sequence[str] = INITIAL_CONDITIONS) -> str:
+    """``value`` as the name of a start, one of ``starts``."""
+    if not isinstance(value, str) or value not in starts:
+        raise ParameterError(f"ic={value!r} is not known; choose one of: {', '.join(starts)}")
+    return value
+
+
+def checked_method(value: Any) -> str:
+    """``value`` as the name of an integrator that can run here (:data:`~granmix.solvers.METHODS`;
+    one whose optional extra is not installed is refused, saying which)."""
+    if not isinstance(value, str) or value not in METHODS:
+        raise ParameterError(f"method={value!r} is not known; choose one of: {', '.join(METHODS)}")
+    Solver(method=value)  # refuses a method whose extra is missing (CVODE), saying so
+    return value
+
+
+def checked_exact(value: Any) -> bool:
+    """``value`` as a boolean (``exact`` of an N-species case)."""
+    if not isinstance(value, bool):
+        raise ParameterError(f"exact={value!r} must be true or false")
+    return value
 
 
 def solver_canonical(s: Solver) -> dict[str, Any]:
@@ -115,22 +173,10 @@ class Case:
             raise ParameterError(f"params must be a Parameters, got {self.params!r}")
         if not isinstance(self.solver, Solver):
             raise ParameterError(f"solver must be a Solver, got {self.solver!r}")
-        if self.t_end is not None:
-            t_end = _real(self.t_end, "t_end")
-            if not (math.isfinite(t_end) and t_end > 0):
-                raise ParameterError(
-                    f"t_end={self.t_end!r} is outside the accepted range (0, inf) seconds"
-                )
-            object.__setattr__(self, "t_end", t_end)
-        nz: Any = self.nz  # checked here: a sweep file or a caller may give any value
-        integral = isinstance(nz, float) and nz.is_integer()
-        if isinstance(nz, bool) or not (isinstance(nz, (int, np.integer)) or integral):
-            raise ParameterError(f"nz={nz!r} must be a whole number of cells")
-        object.__setattr__(self, "nz", int(nz))
-        if not isinstance(self.ic, str) or self.ic not in INITIAL_CONDITIONS:
-            raise ParameterError(
-                f"ic={self.ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
-            )
+        object.__setattr__(self, "t_end", checked_t_end(self.t_end))
+        # checked here: a sweep file or a caller may give any value
+        object.__setattr__(self, "nz", checked_nz(self.nz))
+        checked_ic(self.ic)
 
     def canonical(self) -> dict[str, Any]:
         """Everything that determines the result, as plain JSON types."""
@@ -152,6 +198,8 @@ class Case:
         from ..grid import Grid
         from ..model import SegregationModel
 
+        if self.params.shear == "profile":
+            raise ParameterError(SHEAR_PROFILE_REFUSED)
         SegregationModel(self.params, Grid(self.nz))
 
     def label(self) -> str:
@@ -166,6 +214,226 @@ class Case:
         return " ".join([text, *changed])
 
 
+# ---------------------------------------------------------------------------- sweep files
+#: the run settings of a ``granmix run`` config that hold data (a file or a list): a sweep file
+#: cannot give them, and says why
+NOT_IN_SWEEPS = {
+    "shear_profile": (
+        "shear_profile is not available in sweeps: a sweep runs no case with shear = "
+        '"profile" (a measured shear-rate profile); granmix run --param shear=profile '
+        "--shear-profile FILE runs one such case"
+    ),
+    "initial_profile": (
+        "initial_profile is not available in sweeps: every case of a sweep starts from its ic "
+        "(stable, unstable or mixed); granmix run --initial-profile FILE runs one case from a "
+        "start of your own"
+    ),
+}
+#: why a sweep refuses shear = "profile"
+SHEAR_PROFILE_REFUSED = (
+    'shear = "profile" is not available in sweeps: a sweep cannot give the measured shear-rate '
+    'profile it needs; use shear = "uniform", "band" or "mu_i", or run the case alone with '
+    "granmix run --param shear=profile --shear-profile FILE"
+)
+#: the settings of a ``[sweep]`` table (lists, combined with every grid point), their defaults
+SWEEP_LISTS: dict[str, Any] = {"ic": "stable", "nz": 250, "method": "EXTRAP"}
+_CHOICES = {"closure": CLOSURES, "pressure": PRESSURES, "shear": SHEARS}
+
+
+def check_parameter_value(key: str, value: Any, closures: Sequence[str] = CLOSURES) -> None:
+    """Refuse a sweep file's value of the parameter ``key`` whose *type* is wrong.
+
+    The ranges (and the checks across parameters) are :class:`~granmix.params.Parameters`'s;
+    this refuses what it would misreport: a list, a table or a boolean where a number or a
+    name is expected (and, for an N-species sweep, a closure without an N-species form).
+
+    Parameters
+    ----------
+    key : str
+        A canonical parameter name (not an N-species composition name).
+    value : Any
+        Its value as the file gives it.
+    closures : sequence of str
+        The closure names accepted (the N-species ones for an N-species sweep).
+
+    Raises
+    ------
+    ParameterError
+        A message that starts with ``key``.
+    """
+    if key in _CHOICES:
+        choices = closures if key == "closure" else _CHOICES[key]
+        if not isinstance(value, str):
+            raise ParameterError(
+                f"{key} must be a name (a string), one of: {', '.join(choices)}; got {value!r}"
+            )
+        if value.strip() not in choices:
+            how = "has no N-species form" if value.strip() in _CHOICES[key] else "is not known"
+            raise ParameterError(f"{key}={value!r} {how}; choose one of: {', '.join(choices)}")
+        return
+    why = f"{key} must be a real number, got {value!r}"
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ParameterError(why)
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            raise ParameterError(why) from None
+
+
+def check_sweep_entry(
+    values: Mapping[str, Any],
+    where: str,
+    label: str,
+    settings: Sequence[str] = (),
+    names: Sequence[str] | None = None,
+    closures: Sequence[str] = CLOSURES,
+) -> None:
+    """Refuse an unknown key or a value of the wrong type in a ``[parameters]`` table or a
+    ``[[cases]]`` entry of a sweep file, naming the file, the table and the key.
+
+    Parameters
+    ----------
+    values : mapping
+        The table.
+    where : str
+        The file, for the messages.
+    label : str
+        The table, for the messages (``"[parameters]"``, ``"[[cases]] entry 2"``).
+    settings : sequence of str
+        The run settings the table may hold too (checked by the case).
+    names : sequence of str, optional
+        The parameter names accepted (default: the canonical ones); those that are not
+        canonical (``diameters``) are left to the caller.
+    closures : sequence of str
+        The closure names accepted.
+
+    Raises
+    ------
+    ParameterError
+    """
+    canonical = Parameters.field_names()
+    names = list(canonical if names is None else names)
+    run_settings = [*SWEEP_LISTS, "t_end"] + (["exact"] if len(names) > len(canonical) else [])
+    for key, value in values.items():
+        if key in settings:
+            continue
+        try:
+            if key in NOT_IN_SWEEPS:
+                raise ParameterError(NOT_IN_SWEEPS[key])
+            if key not in names:
+                if key in run_settings and not settings:
+                    raise ParameterError(
+                        f"{key} is a run setting, not a parameter: give it in [sweep] or in "
+                        "each [[cases]] entry"
+                    )
+                hint = " (exact is for N-species cases)" if key == "exact" else ""
+                raise ParameterError(
+                    f"unknown key {key!r}; accepted: {', '.join([*names, *settings])}{hint}"
+                )
+            if key in canonical:
+                check_parameter_value(key, value, closures)
+        except ParameterError as exc:
+            raise ParameterError(located(where, label, str(exc))) from None
+
+
+def located(where: str, label: str, message: str) -> str:
+    """``where: label message``: a message about one table of a sweep file (a colon after an
+    entry or a point: ``[[cases]] entry 2: ...``, none after a table: ``[sweep] nz=...``)."""
+    sep = " " if label.startswith("[") and label.endswith("]") and " " not in label else ": "
+    return f"{where}: {label}{sep}{message}"
+
+
+def check_sweep_grid(
+    grid: Mapping[str, Any],
+    where: str,
+    names: Sequence[str] | None = None,
+    closures: Sequence[str] = CLOSURES,
+) -> None:
+    """Refuse a ``[sweep.grid]`` column that is not a non-empty list of values of the right
+    type, or names no parameter, naming the file and the column.
+
+    Parameters
+    ----------
+    grid : mapping
+        The ``[sweep.grid]`` table.
+    where : str
+        The file, for the messages.
+    names : sequence of str, optional
+        The parameter names a grid may sweep (default: the canonical ones); those that are
+        not canonical (``diameters``) are left to the caller.
+    closures : sequence of str
+        The closure names accepted.
+
+    Raises
+    ------
+    ParameterError
+    """
+    canonical = Parameters.field_names()
+    names = list(canonical if names is None else names)
+    for name, values in grid.items():
+        if name in NOT_IN_SWEEPS:
+            raise ParameterError(f"{where}: [sweep.grid] {NOT_IN_SWEEPS[name]}")
+        if name in (*SWEEP_LISTS, "t_end", "exact"):
+            raise ParameterError(
+                f"{where}: [sweep.grid] {name} is a run setting, not a parameter: give "
+                f"{name} = [...] in [sweep] (combined with every grid point)"
+            )
+        if name not in names:
+            raise ParameterError(
+                f"{where}: [sweep.grid] unknown parameter {name!r}; accepted: {', '.join(names)}"
+            )
+        if not isinstance(values, list) or not values:
+            raise ParameterError(f"{where}: [sweep.grid] {name} must be a non-empty list")
+        if name in canonical:
+            for value in values:
+                try:
+                    check_parameter_value(name, value, closures)
+                except ParameterError as exc:
+                    raise ParameterError(f"{where}: [sweep.grid] {exc}") from None
+
+
+def refuse_shear_profile(
+    params: Parameters, where: str, layers: Sequence[tuple[str, Mapping[str, Any]]]
+) -> None:
+    """Refuse a case of a sweep file with ``shear = "profile"`` (a sweep cannot give the
+    profile), naming the table that set it.
+
+    Parameters
+    ----------
+    params : Parameters
+        The case's parameters.
+    where : str
+        The file, for the message.
+    layers : sequence of (label, mapping)
+        The tables the case's values came from, the one that wins first (``[[cases]] entry 2``,
+        then ``[parameters]``).
+
+    Raises
+    ------
+    ParameterError
+    """
+    if params.shear == "profile":
+        label = next((lab for lab, values in layers if "shear" in values), layers[-1][0])
+        raise ParameterError(located(where, label, SHEAR_PROFILE_REFUSED))
+
+
+def grid_point_label(point: Mapping[str, Any]) -> str:
+    """``[sweep.grid] point E=2, p0=500``: one grid point, for the messages (``[parameters]``
+    where the grid is empty: its one point is the ``[parameters]`` values)."""
+
+    def text(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:g}"
+        if isinstance(v, list):
+            return "[" + ", ".join(text(x) for x in v) + "]"
+        return repr(v) if isinstance(v, str) else str(v)
+
+    if not point:
+        return "[parameters]"
+    return "[sweep.grid] point " + ", ".join(f"{k}={text(v)}" for k, v in point.items())
+
+
 @dataclass(frozen=True)
 class SweepTable:
     """The ``[sweep]`` table of a sweep file, checked: the grid and the lists of starts, grids
@@ -175,11 +443,19 @@ class SweepTable:
     ic: list[Any]  #: the starts (default ["stable"])
     nz: list[Any]  #: the cell counts (default [250])
     method: list[Any]  #: the methods (default ["EXTRAP"])
-    t_end: Any  #: the end time, or None (to steady state)
+    t_end: Any  #: the end time in seconds, or None (to steady state)
     extra: dict[str, Any]  #: the values of the caller's extra keys that were given
+    #: whether the file has a [sweep.grid] (without one, [sweep]'s one grid point is the
+    #: [parameters] values)
+    has_grid: bool = True
 
 
-def sweep_table(spec: Mapping[str, Any], where: str, extra: Sequence[str] = ()) -> SweepTable:
+def sweep_table(
+    spec: Mapping[str, Any],
+    where: str,
+    extra: Sequence[str] = (),
+    starts: Sequence[str] = INITIAL_CONDITIONS,
+) -> SweepTable:
     """Check and split a sweep file's ``[sweep]`` table.
 
     Parameters
@@ -189,32 +465,67 @@ def sweep_table(spec: Mapping[str, Any], where: str, extra: Sequence[str] = ()) 
     where : str
         The file, for the messages.
     extra : sequence of str
-        Further keys the caller accepts (e.g. ``exact`` for N-species sweeps).
+        Further keys the caller accepts (e.g. ``exact`` for N-species sweeps); the caller
+        checks their values.
+    starts : sequence of str
+        The starts ``ic`` may name.
 
     Returns
     -------
     SweepTable
-        The grid and the lists (a single value becomes a one-item list).
+        The grid and the lists (a single value becomes a one-item list), each value checked:
+        ``nz`` whole numbers, ``t_end`` a float in (0, inf) or None. The grid's columns are
+        only checked to be non-empty lists here (:func:`check_sweep_grid` checks their values).
+
+    Raises
+    ------
+    ParameterError
+        A message naming the file, ``[sweep]`` and the key: an unknown key, an empty list, a
+        value of the wrong type or out of range.
     """
     spec = dict(spec)
+    has_grid = "grid" in spec
     grid = spec.pop("grid", {})
     if not isinstance(grid, dict):
         raise ParameterError(f"{where}: grid must be a table [sweep.grid], got {grid!r}")
+    checks = {"ic": lambda v: checked_ic(v, starts), "nz": checked_nz, "method": checked_method}
     lists = {}
-    for key, default in (("ic", "stable"), ("nz", 250), ("method", "EXTRAP")):
+    for key, default in SWEEP_LISTS.items():
         value = spec.pop(key, [default])
-        lists[key] = value if isinstance(value, list) else [value]
-    t_end = spec.pop("t_end", None)
+        values = value if isinstance(value, list) else [value]
+        if not values:
+            accepted = {
+                "ic": "one of: " + ", ".join(starts),
+                "nz": "whole numbers of cells",
+                "method": "one of: " + ", ".join(METHODS),
+            }[key]
+            raise ParameterError(
+                f"{where}: [sweep] {key} must be a non-empty list ({accepted}), got []"
+            )
+        try:
+            lists[key] = [checks[key](v) for v in values]
+        except ParameterError as exc:
+            raise ParameterError(f"{where}: [sweep] {exc}") from None
+    try:
+        t_end = checked_t_end(spec.pop("t_end", None))
+    except ParameterError as exc:
+        raise ParameterError(f"{where}: [sweep] {exc}") from None
     given = {key: spec.pop(key) for key in extra if key in spec}
     if spec:
-        accepted = ", ".join(["ic", "nz", "method", "t_end", *extra, "grid"])
-        raise ParameterError(
-            f"{where}: unknown key [sweep] {sorted(spec)[0]!r}; accepted: {accepted}"
-        )
+        key = sorted(spec)[0]
+        if key in NOT_IN_SWEEPS:
+            raise ParameterError(f"{where}: [sweep] {NOT_IN_SWEEPS[key]}")
+        accepted = ", ".join([*SWEEP_LISTS, "t_end", *extra, "grid"])
+        hint = ""
+        if key in Parameters.field_names():
+            hint = f" ({key} is a parameter: give its values in [sweep.grid] or [parameters])"
+        elif key == "exact":
+            hint = " (exact is for N-species sweeps)"
+        raise ParameterError(f"{where}: unknown key [sweep] {key!r}; accepted: {accepted}{hint}")
     for name, values in grid.items():
         if not isinstance(values, list) or not values:
             raise ParameterError(f"{where}: [sweep.grid] {name} must be a non-empty list")
-    return SweepTable(grid, lists["ic"], lists["nz"], lists["method"], t_end, given)
+    return SweepTable(grid, lists["ic"], lists["nz"], lists["method"], t_end, given, has_grid)
 
 
 def grid_cases(
@@ -250,11 +561,13 @@ def grid_cases(
     solver = solver or Solver()
     grid = dict(grid or {})
     names = list(grid)
+    ics, nz = list(ics), list(nz)
+    # one Solver per method (frozen: shared by the cases), each name checked first
+    solvers = [Solver(**{**solver.__dict__, "method": checked_method(m)}) for m in methods]
     out: dict[str, Case] = {}
     for values in itertools.product(*(grid[n] for n in names)):
         params = Parameters.from_mapping(dict(zip(names, values, strict=True)), base=base)
-        for ic, n, m in itertools.product(ics, nz, methods):
-            s = Solver(**{**solver.__dict__, "method": m})
+        for ic, n, s in itertools.product(ics, nz, solvers):
             case = Case(params, ic, n, s, t_end)
             out.setdefault(case.id, case)
     return list(out.values())

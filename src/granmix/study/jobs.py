@@ -36,7 +36,13 @@ from ..study.cases import (
     CaseOutcome,
     SweepResult,
     check_scheduler,
+    check_sweep_entry,
+    check_sweep_grid,
+    checked_method,
     grid_cases,
+    grid_point_label,
+    located,
+    refuse_shear_profile,
     run_sweep,
     sweep_table,
 )
@@ -428,9 +434,31 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case] | list[MixtureCase]
         size_ratio = 4.0
         ic = "unstable"
 
+    A ``[sweep]`` without ``[sweep.grid]`` has one grid point, the ``[parameters]`` values; a
+    ``[[cases]]`` entry does not take ``[sweep]``'s settings (its own ``ic``, ``nz``, ``method``,
+    ``t_end``, default ``"stable"``, 250, ``"EXTRAP"``, to steady state). ``shear = "profile"``,
+    ``shear_profile`` and ``initial_profile`` are not available in sweeps.
+
     A file that names ``diameters``/``fractions``/``densities`` anywhere holds N-species cases
     (:func:`~granmix.study.mixture_cases.load_mixture_sweep`: lists of lists in
     ``[sweep.grid]``); a file holding both kinds is refused.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML file.
+
+    Returns
+    -------
+    list of Case or list of MixtureCase
+        The grid's cases (in product order, duplicates removed), then the ``[[cases]]``.
+
+    Raises
+    ------
+    ParameterError
+        One line for the first bad value, naming the file, the table (``[parameters]``,
+        ``[sweep]``, ``[sweep.grid]`` or one of its points, ``[[cases]] entry N``) and the key,
+        and the accepted type or range; before any case is run.
     """
     raw = read_toml(path)
     where = f"sweep config {os.fspath(path)!r}"
@@ -445,27 +473,52 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case] | list[MixtureCase]
             raise ParameterError(f"{where}: {table} must be {shape}, got {raw[table]!r}")
     if has_mixture_names(raw):  # N-species cases: granmix.study.mixture_cases
         return load_mixture_sweep(raw, where)
-    base = Parameters.from_mapping(raw.get("parameters", {}))
+    given = raw.get("parameters", {})
+    check_sweep_entry(given, where, "[parameters]")
+    try:
+        base = Parameters.from_mapping(given)
+    except ParameterError as exc:
+        raise ParameterError(located(where, "[parameters]", str(exc))) from None
     cases: list[Case] = []
     spec = raw.get("sweep")
     if spec is not None:
         st = sweep_table(spec, where)
-        cases += grid_cases(base, st.grid, st.ic, st.nz, st.method, t_end=st.t_end)
+        check_sweep_grid(st.grid, where)
+        names = list(st.grid)
+        grid: dict[str, Case] = {}
+        for point in itertools.product(*(st.grid[n] for n in names)):
+            values = dict(zip(names, point, strict=True))
+            try:
+                part = grid_cases(base, {k: [v] for k, v in values.items()}, st.ic, st.nz,
+                                  st.method, t_end=st.t_end)  # fmt: skip
+            except ParameterError as exc:
+                raise ParameterError(located(where, grid_point_label(values), str(exc))) from None
+            layers = [(grid_point_label(values), values), ("[parameters]", given)]
+            refuse_shear_profile(part[0].params, where, layers)
+            for c in part:
+                grid.setdefault(c.id, c)
+        cases += grid.values()
     for number, entry in enumerate(raw.get("cases", []), 1):
+        label = f"[[cases]] entry {number}"
         if not isinstance(entry, dict):
-            raise ParameterError(f"{where}: [[cases]] entry {number} must be a table")
+            raise ParameterError(f"{where}: {label} must be a table")
+        check_sweep_entry(entry, where, label, settings=tuple(RUN_KEYS))
         entry = dict(entry)
         run = {k: entry.pop(k) for k in list(entry) if k in RUN_KEYS}
-        params = Parameters.from_mapping(entry, base=base)
-        cases.append(
-            Case(
+        try:
+            params = Parameters.from_mapping(entry, base=base)
+            method = checked_method(run.get("method", "EXTRAP"))
+            case = Case(
                 params,
                 run.get("ic", "stable"),
                 run.get("nz", 250),
-                Solver(method=run.get("method", "EXTRAP")),
+                Solver(method=method),
                 run.get("t_end"),
             )
-        )
+        except ParameterError as exc:
+            raise ParameterError(located(where, label, str(exc))) from None
+        refuse_shear_profile(params, where, [(label, entry), ("[parameters]", given)])
+        cases.append(case)
     if not cases:
         raise ParameterError(f"{where}: no cases (give a [sweep] table or [[cases]])")
     return cases

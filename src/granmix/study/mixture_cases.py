@@ -14,13 +14,11 @@ naming a case of each kind (write two files).
 from __future__ import annotations
 
 import itertools
-import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
-
-import numpy as np
 
 from ..grid import Grid
 from ..initial import INITIAL_CONDITIONS
@@ -31,7 +29,22 @@ from ..mixture_model import MixtureModel
 from ..params import ParameterError, Parameters
 from ..runs.mixture import mixture_parameters
 from ..solvers import Solver
-from .cases import canonical_id, solver_canonical, sweep_table
+from .cases import (
+    SHEAR_PROFILE_REFUSED,
+    canonical_id,
+    check_sweep_entry,
+    check_sweep_grid,
+    checked_exact,
+    checked_ic,
+    checked_method,
+    checked_nz,
+    checked_t_end,
+    grid_point_label,
+    located,
+    refuse_shear_profile,
+    solver_canonical,
+    sweep_table,
+)
 
 __all__ = ["MixtureCase", "has_mixture_names", "load_mixture_sweep", "mixture_grid_cases"]
 
@@ -84,29 +97,25 @@ class MixtureCase:
             raise ParameterError(f"mixture must be a Mixture, got {self.mixture!r}")
         if not isinstance(self.solver, Solver):
             raise ParameterError(f"solver must be a Solver, got {self.solver!r}")
-        if self.closure not in MIXTURE_CLOSURE_REGISTRY:
+        if not isinstance(self.closure, str) or self.closure not in MIXTURE_CLOSURE_REGISTRY:
             raise ParameterError(
                 f"closure={self.closure!r} has no N-species form; choose one of: "
                 f"{', '.join(MIXTURE_CLOSURE_REGISTRY)}"
             )
-        if self.ic not in INITIAL_CONDITIONS or self.ic == "user":
-            starts = [s for s in INITIAL_CONDITIONS if s != "user"]
-            raise ParameterError(f"ic={self.ic!r} is not known; choose one of: {', '.join(starts)}")
-        nz: Any = self.nz
-        integral = isinstance(nz, float) and nz.is_integer()
-        if isinstance(nz, bool) or not (isinstance(nz, (int, np.integer)) or integral):
-            raise ParameterError(f"nz={nz!r} must be a whole number of cells")
-        object.__setattr__(self, "nz", int(nz))
-        if self.t_end is not None:
-            bad = isinstance(self.t_end, (bool, str))
-            t_end = math.nan if bad else float(self.t_end)
-            if not (math.isfinite(t_end) and t_end > 0):
-                raise ParameterError(
-                    f"t_end={self.t_end!r} is outside the accepted range (0, inf) seconds"
-                )
-            object.__setattr__(self, "t_end", t_end)
-        if not isinstance(self.exact, bool):
-            raise ParameterError(f"exact={self.exact!r} must be true or false")
+        checked_ic(self.ic, [s for s in INITIAL_CONDITIONS if s != "user"])
+        # checked here: a sweep file or a caller may give any value
+        object.__setattr__(self, "nz", checked_nz(self.nz))
+        object.__setattr__(self, "t_end", checked_t_end(self.t_end))
+        checked_exact(self.exact)
+
+    def validate(self) -> None:
+        """Raise ParameterError now if the case cannot run (naming the case)."""
+        try:
+            if self.params.shear == "profile":
+                raise ParameterError(SHEAR_PROFILE_REFUSED)
+            self.model()
+        except ParameterError as exc:
+            raise ParameterError(f"case {self.label()}: {exc}") from None
 
     @property
     def n_species(self) -> int:
@@ -141,13 +150,6 @@ class MixtureCase:
         """The discretised model of this case (raises ParameterError where it cannot run)."""
         law = make_mixture_closure(self.closure, self.params, self.mixture.K)
         return MixtureModel(self.params, self.mixture, law, Grid(self.nz))
-
-    def validate(self) -> None:
-        """Raise ParameterError now if the case cannot run (naming the case)."""
-        try:
-            self.model()
-        except ParameterError as exc:
-            raise ParameterError(f"case {self.label()}: {exc}") from None
 
     def composition(self) -> str:
         """``d=...;K=...[;rho=...]``: the mixture in one label (a group in the figures)."""
@@ -221,72 +223,160 @@ def load_mixture_sweep(raw: Mapping[str, Any], where: str) -> list[MixtureCase]:
         bidisperse and N-species cases.
     """
     base = dict(raw.get("parameters", {}))
+    names = [*Parameters.field_names(), *MIXTURE_FIELDS]
+    closures = tuple(MIXTURE_CLOSURE_REGISTRY)
+    check_sweep_entry(base, where, "[parameters]", names=names, closures=closures)
     out: dict[str, MixtureCase] = {}
     bidisperse: list[str] = []
+    alone: list[set[str]] = []  # the errors of [parameters] on its own, found once
 
-    def add(values: dict[str, Any], run: Mapping[str, Any], what: str) -> None:
+    def base_errors() -> set[str]:
+        if not alone:
+            alone.append(_errors_alone(base))
+        return alone[0]
+
+    def resolve(
+        values: Mapping[str, Any], layers: list[tuple[str, Mapping[str, Any]]]
+    ) -> tuple[Parameters, Mixture | None, str]:
+        """The case's parameters; an error names the table that set the value it names."""
         try:
-            case = _case(values, run)
+            return _resolve({k: v for _, layer in reversed(layers) for k, v in layer.items()})
         except ParameterError as exc:
-            raise ParameterError(f"{where}: {what}: {exc}") from None
-        if case is None:
-            bidisperse.append(what)
-        else:
-            out.setdefault(case.id, case)
+            label = _blame(str(exc), layers, base_errors())
+            raise ParameterError(located(where, label, str(exc))) from None
 
-    def _case(values: dict[str, Any], run: Mapping[str, Any]) -> MixtureCase | None:
-        params, mixture, closure = _resolve(values)
+    def add(
+        resolved: tuple[Parameters, Mixture | None, str],
+        run: Mapping[str, Any],
+        label: str,
+        layers: list[tuple[str, Mapping[str, Any]]],
+    ) -> None:
+        params, mixture, closure = resolved
         if mixture is None:
-            return None
-        return MixtureCase(
-            params,
-            mixture,
-            closure,
-            run.get("ic", "stable"),
-            run.get("nz", 250),
-            Solver(method=run.get("method", "EXTRAP")),
-            run.get("t_end"),
-            run.get("exact", True),
-        )
+            bidisperse.append(label)
+            return
+        refuse_shear_profile(params, where, layers)
+        try:
+            method = checked_method(run.get("method", "EXTRAP"))
+            case = MixtureCase(
+                params,
+                mixture,
+                closure,
+                run.get("ic", "stable"),
+                run.get("nz", 250),
+                Solver(method=method),
+                run.get("t_end"),
+                run.get("exact", True),
+            )
+        except ParameterError as exc:
+            raise ParameterError(located(where, label, str(exc))) from None
+        out.setdefault(case.id, case)
 
     spec = raw.get("sweep")
     if spec is not None:
-        st = sweep_table(spec, where, extra=("exact",))
-        grid, t_end, exact = st.grid, st.t_end, st.extra.get("exact", True)
-        lists = {"ic": st.ic, "nz": st.nz, "method": st.method}
+        starts = [s for s in INITIAL_CONDITIONS if s != "user"]
+        st = sweep_table(spec, where, extra=("exact",), starts=starts)
+        grid, t_end = st.grid, st.t_end
+        try:
+            exact = checked_exact(st.extra.get("exact", True))
+        except ParameterError as exc:
+            raise ParameterError(f"{where}: [sweep] {exc}") from None
         for name, column in grid.items():
             if name in MIXTURE_FIELDS and not all(isinstance(v, list) for v in column):
                 raise ParameterError(
                     f"{where}: [sweep.grid] {name} must be a list of lists, one list per grid "
                     f"point (e.g. {name} = [[0.2, 0.3, 0.5], [0.4, 0.3, 0.3]]), got {column!r}"
                 )
-        names = list(grid)
-        for point in itertools.product(*(grid[n] for n in names)):
-            values = {**base, **dict(zip(names, point, strict=True))}
-            for ic, nz, method in itertools.product(lists["ic"], lists["nz"], lists["method"]):
-                run = {"ic": ic, "nz": nz, "method": method, "t_end": t_end}
-                run["exact"] = exact
-                add(values, run, "a [sweep.grid] point")
+        check_sweep_grid(grid, where, names=names, closures=closures)
+        columns = list(grid)
+        for point in itertools.product(*(grid[n] for n in columns)):
+            values = dict(zip(columns, point, strict=True))
+            label = grid_point_label(values)
+            layers = [(label, values), ("[parameters]", base)]
+            resolved = resolve(values, layers)
+            if not st.has_grid:  # the one point of a [sweep] without [sweep.grid]
+                label = _NO_GRID
+            for ic, nz, method in itertools.product(st.ic, st.nz, st.method):
+                run = {"ic": ic, "nz": nz, "method": method, "t_end": t_end, "exact": exact}
+                add(resolved, run, label, layers)
+    settings = (*RUN_KEYS, "exact")
     for number, entry in enumerate(raw.get("cases", []), 1):
+        label = f"[[cases]] entry {number}"
         if not isinstance(entry, dict):
-            raise ParameterError(f"{where}: [[cases]] entry {number} must be a table")
-        keys = (*RUN_KEYS, "exact")
-        run = {k: entry[k] for k in entry if k in keys}
-        values = {**base, **{k: v for k, v in entry.items() if k not in keys}}
-        add(values, run, f"[[cases]] entry {number}")
+            raise ParameterError(f"{where}: {label} must be a table")
+        check_sweep_entry(entry, where, label, settings, names=names, closures=closures)
+        run = {k: entry[k] for k in entry if k in settings}
+        values = {k: v for k, v in entry.items() if k not in settings}
+        layers = [(label, values), ("[parameters]", base)]
+        add(resolve(values, layers), run, label, layers)
     if bidisperse and not out:
         raise ParameterError(
             f"{where}: no N-species cases ({bidisperse[0]} gives no diameters/fractions)"
         )
     if bidisperse and out:
+        first = bidisperse[0]
+        if first == _NO_GRID:
+            raise ParameterError(
+                f"{where}: [sweep] has no [sweep.grid], so it adds one case of the [parameters] "
+                "values, which name no diameters/fractions: a bidisperse case, while the "
+                "[[cases]] are N-species (a sweep file holds one kind of case). [[cases]] "
+                "entries do not take [sweep]'s settings: give ic, nz, method, t_end, exact in "
+                "each entry and remove [sweep], or give diameters and fractions in [parameters]"
+            )
         raise ParameterError(
-            f"{where}: {bidisperse[0]} is a bidisperse case (no diameters/fractions) while "
+            f"{where}: {first} is a bidisperse case (no diameters/fractions) while "
             "other cases are N-species: a sweep file holds one kind of case; write two files "
             "(or give the bidisperse one as diameters/fractions)"
         )
     if not out:
         raise ParameterError(f"{where}: no cases (give a [sweep] table or [[cases]])")
     return list(out.values())
+
+
+#: how the messages name the one case of a [sweep] table without [sweep.grid]
+_NO_GRID = "[sweep] (no [sweep.grid]: one case of the [parameters] values)"
+
+
+def _errors_alone(base: Mapping[str, Any]) -> set[str]:
+    """The messages of the errors that the ``[parameters]`` table gives on its own: of its
+    canonical parameters, and of its composition where it names both diameters and
+    fractions."""
+    errors = set()
+    scalars = {k: v for k, v in base.items() if k not in MIXTURE_FIELDS}
+    name = scalars.get("closure")
+    if isinstance(name, str) and name.strip() in MIXTURE_CLOSURE_REGISTRY:
+        scalars.pop("closure")  # an N-species closure needs the composition: not alone
+    composition = {k: v for k, v in base.items() if k in MIXTURE_FIELDS}
+    parts: list[Mapping[str, Any]] = [scalars]
+    complete = "diameters" in composition and "fractions" in composition
+    if complete or (composition and any(n in base for n in BIDISPERSE_FIELDS)):
+        parts.append(base)  # its composition, or the clash of a bidisperse name with it
+    for part in parts:
+        try:
+            _resolve(part)
+        except ParameterError as exc:
+            errors.add(str(exc))
+    return errors
+
+
+_LEADING_NAME = re.compile(r"([A-Za-z_]\w*)(?=[= \[])")
+
+
+def _blame(
+    message: str, layers: Sequence[tuple[str, Mapping[str, Any]]], base_errors: set[str]
+) -> str:
+    """The table to name for an error of a case built from ``layers`` (the winning one first,
+    ``[parameters]`` last): the grid point or ``[[cases]]`` entry that sets the value the
+    message starts with (``E=-1 is outside ...``); else ``[parameters]`` where it gives the
+    same error on its own; else the first layer (the values together are refused)."""
+    match = _LEADING_NAME.match(message)
+    key = match.group(1) if match is not None else None
+    for label, values in layers[:-1]:
+        if key in values:
+            return label
+    if message in base_errors:  # what [parameters] gives on its own
+        return layers[-1][0]
+    return layers[0][0]
 
 
 def mixture_grid_cases(

@@ -272,6 +272,8 @@ BAD_SWEEP = [
     ("[sweep]\nmethod = [['BDF']]\n", "[sweep] method=['BDF'] is not known"),
     ("[[cases]]\nmethod = ['BDF']\n", "[[cases]] entry 1: method=['BDF'] is not known"),
     ("[[cases]]\nnz = true\n", "[[cases]] entry 1: nz=True must be a whole number"),
+    ("[sweep]\nnz = [4]\n", "[sweep] nz=4 is outside the accepted range [8, 1000000]"),
+    ("[[cases]]\nnz = 2000000\n", "[[cases]] entry 1: nz=2000000 is outside the accepted"),
     ("[parameters]\nE = [1.0, 2.0]\n[sweep]\n", "[parameters] E must be a real number"),
     ("[parameters]\np0 = 'abc'\n[sweep]\n", "[parameters] p0 must be a real number"),
     ("[parameters]\nE = -1\n[sweep]\n", "[parameters] E=-1 is outside"),

@@ -215,6 +215,7 @@ BAD = {
     "t_end boolean": (_BASE + "[sweep]\nt_end = true\n", "[sweep] t_end must be a number"),
     "nz list in a case": (f"[[cases]]\n{_TERNARY}nz = [60]\n", "entry 1: nz=[60] must be a whole"),
     "nz boolean": (_BASE + "[sweep]\nnz = true\n", "[sweep] nz=True must be a whole number"),
+    "nz too coarse": (_BASE + "[sweep]\nnz = [2]\n", "[sweep] nz=2 is outside the accepted"),
     "method list in a case": (
         f'[[cases]]\n{_TERNARY}method = ["BDF"]\n',
         "[[cases]] entry 1: method=['BDF'] is not known",

@@ -91,12 +91,17 @@ def checked_t_end(value: Any) -> float | None:
     return t_end
 
 
-def checked_nz(value: Any) -> int:
+def checked_nz(value: Any, grid: bool = False) -> int:
     """``value`` as a number of cells: an integer or an integral float, never a string,
-    a boolean or a list (the grid's own range is checked where the grid is built)."""
+    a boolean or a list; with ``grid``, also in the grid's range (else checked where the
+    grid is built)."""
     integral = isinstance(value, float) and value.is_integer()
     if isinstance(value, bool) or not (isinstance(value, (int, np.integer)) or integral):
         raise ParameterError(f"nz={value!r} must be a whole number of cells")
+    if grid:
+        from ..grid import Grid
+
+        Grid(int(value))  # refuses a count outside [8, NZ_MAX], saying so
     return int(value)
 
 
@@ -488,7 +493,11 @@ def sweep_table(
     grid = spec.pop("grid", {})
     if not isinstance(grid, dict):
         raise ParameterError(f"{where}: grid must be a table [sweep.grid], got {grid!r}")
-    checks = {"ic": lambda v: checked_ic(v, starts), "nz": checked_nz, "method": checked_method}
+    checks = {
+        "ic": lambda v: checked_ic(v, starts),
+        "nz": lambda v: checked_nz(v, grid=True),
+        "method": checked_method,
+    }
     lists = {}
     for key, default in SWEEP_LISTS.items():
         value = spec.pop(key, [default])

@@ -39,6 +39,7 @@ from ..study.cases import (
     check_sweep_entry,
     check_sweep_grid,
     checked_method,
+    checked_nz,
     grid_cases,
     grid_point_label,
     located,
@@ -508,6 +509,7 @@ def load_sweep_config(path: str | os.PathLike) -> list[Case] | list[MixtureCase]
         try:
             params = Parameters.from_mapping(entry, base=base)
             method = checked_method(run.get("method", "EXTRAP"))
+            checked_nz(run.get("nz", 250), grid=True)
             case = Case(
                 params,
                 run.get("ic", "stable"),

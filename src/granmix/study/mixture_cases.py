@@ -258,6 +258,7 @@ def load_mixture_sweep(raw: Mapping[str, Any], where: str) -> list[MixtureCase]:
         refuse_shear_profile(params, where, layers)
         try:
             method = checked_method(run.get("method", "EXTRAP"))
+            checked_nz(run.get("nz", 250), grid=True)
             case = MixtureCase(
                 params,
                 mixture,

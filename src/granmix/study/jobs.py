@@ -539,7 +539,7 @@ def sweep(
     chunk_size: int | None = None,
     save_fields: bool = False,
 ) -> JobResult:
-    """A user's sweep from a TOML file (see :func:`granmix.io.config.load_sweep_config`).
+    """A user's sweep from a TOML file (see :func:`load_sweep_config`).
 
     Writes ``sweep.nc`` (a ``case`` dimension) and ``summary.csv``, and unless ``figures=False``
     ``sweep.png``/``.pdf`` (S_inf, delta_m, tau_m against one or two swept parameters,

@@ -236,7 +236,7 @@ def load_mixture_sweep(raw: Mapping[str, Any], where: str) -> list[MixtureCase]:
         return alone[0]
 
     def resolve(
-        values: Mapping[str, Any], layers: list[tuple[str, Mapping[str, Any]]]
+        values: Mapping[str, Any], layers: Sequence[tuple[str, Mapping[str, Any]]]
     ) -> tuple[Parameters, Mixture | None, str]:
         """The case's parameters; an error names the table that set the value it names."""
         try:
@@ -249,7 +249,7 @@ def load_mixture_sweep(raw: Mapping[str, Any], where: str) -> list[MixtureCase]:
         resolved: tuple[Parameters, Mixture | None, str],
         run: Mapping[str, Any],
         label: str,
-        layers: list[tuple[str, Mapping[str, Any]]],
+        layers: Sequence[tuple[str, Mapping[str, Any]]],
     ) -> None:
         params, mixture, closure = resolved
         if mixture is None:

@@ -74,6 +74,66 @@ _PARAM_HELP = "Set a canonical parameter (repeatable): " + "; ".join(
 )
 
 
+_WORKERS_HELP = (
+    "Worker processes (default: this process, the batch engine's threads on all cores; one "
+    "process per core when some cases run one by one)."
+)
+_CHUNK_HELP = "Cases per chunk, the unit of work (default: about a second of work)."
+_SCHEDULER_HELP = (
+    "Run on dask.distributed: 'local' starts a LocalCluster with --workers "
+    "processes, tcp://HOST:PORT uses an existing scheduler. Default: this machine "
+    "(see --workers)."
+)
+
+
+def _param_option(text: str = _PARAM_HELP) -> Any:
+    """--param NAME=VALUE (repeatable)."""
+    return click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=text)
+
+
+def _in_file(name: str, text: str, required: bool = False) -> Any:
+    """An existing input file option (``--config``, ``--data``)."""
+    return click.option(
+        name,
+        type=click.Path(exists=True, dir_okay=False, path_type=Path),
+        default=None,
+        required=required,
+        help=text,
+    )
+
+
+def _out_file(name: str, text: str, required: bool = False) -> Any:
+    """An output (or data) file option; checked by :func:`check_output_file` where written."""
+    return click.option(
+        name, type=click.Path(dir_okay=False, path_type=Path), default=None, required=required,
+        help=text,
+    )  # fmt: skip
+
+
+def _size_ratio_option(text: str = "R_d = d_l/d_s (>= 1). Default 2.") -> Any:
+    return click.option("--size-ratio", type=float, default=None, help=text)
+
+
+def _ic_option(text: str) -> Any:
+    return click.option("--ic", type=click.Choice(INITIAL_CONDITIONS), default=None, help=text)
+
+
+def _study_options(f: Any) -> Any:
+    """--workers, --scheduler, --chunk-size and --quiet of the study commands."""
+    for option in reversed(
+        [
+            click.option("--workers", type=int, default=None, help=_WORKERS_HELP),
+            click.option(
+                "--scheduler", default=None, metavar="local|tcp://HOST:PORT", help=_SCHEDULER_HELP
+            ),
+            click.option("--chunk-size", type=int, default=None, help=_CHUNK_HELP),
+            click.option("--quiet", is_flag=True, help="No progress bar."),
+        ]
+    ):
+        f = option(f)
+    return f
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="granmix")
 def cli() -> None:
@@ -82,12 +142,10 @@ def cli() -> None:
 
 
 @cli.command()
-@click.option("--size-ratio", type=float, default=None, help="R_d = d_l/d_s (>= 1). Default 2.")
-@click.option(
-    "--ic",
-    type=click.Choice(INITIAL_CONDITIONS),
-    default=None,
-    help="Start: stable (small grains at the bottom), unstable (on top), mixed.",
+@_size_ratio_option()
+@_ic_option(
+    "Start: stable (small grains at the bottom), unstable (on top), mixed; with N species, "
+    "stable stacks the species in their steady order."
 )
 @click.option(
     "--nz",
@@ -105,38 +163,20 @@ def cli() -> None:
 @click.option(
     "--t-end", type=float, default=None, help="Final time in seconds (default: run until steady)."
 )
-@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_PARAM_HELP)
-@click.option(
-    "--config",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    default=None,
-    help="TOML file with canonical names (see docs/usage.md).",
-)
-@click.option(
-    "--out",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Write the run to this NetCDF file.",
-)
-@click.option(
-    "--plot",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Write a figure of the run (PNG/PDF).",
-)
-@click.option(
+@_param_option()
+@_in_file("--config", "TOML file with canonical names (see docs/usage.md).")
+@_out_file("--out", "Write the run to this NetCDF file.")
+@_out_file("--plot", "Write a figure of the run (PNG/PDF).")
+@_out_file(
     "--shear-profile",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Text/CSV file for shear=profile: gdot values at equally spaced heights from 0 to h, or "
+    "Text/CSV file for shear=profile: gdot values at equally spaced heights from 0 to h, or "
     "two columns z [m], gdot [s-1]; rescaled so that int gdot dz = u0.",
 )
-@click.option(
+@_out_file(
     "--initial-profile",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Text/CSV file of initial phi_s cell averages, bottom to top (nz = its length; K = its "
-    "mean). Replaces --ic.",
+    "Text/CSV file of initial phi_s cell averages, bottom to top (nz = its length; K = its "
+    "mean); with N species one column per species (the fractions are its depth means). "
+    "Replaces --ic.",
 )
 def run(
     size_ratio, ic, nz, method, t_end, params, config, out, plot, shear_profile, initial_profile
@@ -365,14 +405,9 @@ def _run_mixture(
 
 
 @cli.command(name="theory")
-@click.option("--size-ratio", type=float, default=None, help="R_d = d_l/d_s (>= 1).")
-@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_BIDISPERSE_PARAM_HELP)
-@click.option(
-    "--config",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    default=None,
-    help="TOML file with canonical names.",
-)
+@_size_ratio_option("R_d = d_l/d_s (>= 1).")
+@_param_option(_BIDISPERSE_PARAM_HELP)
+@_in_file("--config", "TOML file with canonical names.")
 def theory_cmd(size_ratio, params, config) -> None:
     """Closed-form predictions for one parameter set (no time stepping)."""
     from . import theory
@@ -437,13 +472,6 @@ def _positive_chunk_size(chunk_size: int | None) -> int | None:
     return chunk_size
 
 
-_WORKERS_HELP = (
-    "Worker processes (default: this process, the batch engine's threads on all cores; one "
-    "process per core when some cases run one by one)."
-)
-_CHUNK_HELP = "Cases per chunk, the unit of work (default: about a second of work)."
-
-
 def _report_job(job, what: str) -> None:
     click.echo(f"{what}: {job.sweep.summary()}")
     for path in job.files:
@@ -458,13 +486,6 @@ def _report_job(job, what: str) -> None:
         sys.exit(1)
 
 
-_SCHEDULER_HELP = (
-    "Run on dask.distributed: 'local' starts a LocalCluster with --workers "
-    "processes, tcp://HOST:PORT uses an existing scheduler. Default: this machine "
-    "(see --workers)."
-)
-
-
 @cli.command()
 @click.option(
     "--out",
@@ -474,15 +495,12 @@ _SCHEDULER_HELP = (
     help="Output folder (store.zarr, study.nc, summary.csv, figures, report.md).",
 )
 @click.option("--nz", type=int, default=250, show_default=True, help="Cells (the paper: 250).")
-@click.option("--workers", type=int, default=None, help=_WORKERS_HELP)
-@click.option("--scheduler", default=None, metavar="local|tcp://HOST:PORT", help=_SCHEDULER_HELP)
 @click.option(
     "--no-figures",
     is_flag=True,
     help="Skip the figures (drawn in two processes on Linux with 2+ CPUs; one with --workers 1).",
 )
-@click.option("--chunk-size", type=int, default=None, help=_CHUNK_HELP)
-@click.option("--quiet", is_flag=True, help="No progress bar.")
+@_study_options
 def reproduce(out, nz, workers, scheduler, no_figures, chunk_size, quiet) -> None:
     """The paper's 62-run study: dataset, figures 2-5, and the claims report.
 
@@ -511,11 +529,10 @@ def reproduce(out, nz, workers, scheduler, no_figures, chunk_size, quiet) -> Non
 
 
 @cli.command()
-@click.option(
+@_in_file(
     "--config",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    "Sweep TOML: [parameters], [sweep] with [sweep.grid], [[cases]] (see docs/usage.md).",
     required=True,
-    help="Sweep TOML: [parameters], [sweep] with [sweep.grid], [[cases]] (see docs/usage.md).",
 )
 @click.option(
     "--out",
@@ -523,8 +540,6 @@ def reproduce(out, nz, workers, scheduler, no_figures, chunk_size, quiet) -> Non
     required=True,
     help="Output folder (store.zarr, sweep.nc, summary.csv).",
 )
-@click.option("--workers", type=int, default=None, help=_WORKERS_HELP)
-@click.option("--scheduler", default=None, metavar="local|tcp://HOST:PORT", help=_SCHEDULER_HELP)
 @click.option(
     "--no-figures", is_flag=True, help="Skip sweep.png/.pdf (results against the swept parameters)."
 )
@@ -539,8 +554,7 @@ def reproduce(out, nz, workers, scheduler, no_figures, chunk_size, quiet) -> Non
     is_flag=True,
     help="Keep every case's field phi_s(t_hat, z_hat) too (~0.4 MB a case at nz = 250).",
 )
-@click.option("--chunk-size", type=int, default=None, help=_CHUNK_HELP)
-@click.option("--quiet", is_flag=True, help="No progress bar.")
+@_study_options
 def sweep(
     config, out, workers, scheduler, no_figures, steady_only, save_fields, chunk_size, quiet
 ) -> None:
@@ -577,12 +591,11 @@ def verify(quick: bool) -> None:
 
 
 @cli.command(name="fit")
-@click.option(
+@_in_file(
     "--data",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    required=True,
-    help="CSV with a header: t [s; inf = steady], z [m], phi_s; optional sigma, experiment, "
+    "CSV with a header: t [s; inf = steady], z [m], phi_s; optional sigma, experiment, "
     "dz [m] (slab width).",
+    required=True,
 )
 @click.option(
     "--fit",
@@ -591,14 +604,9 @@ def verify(quick: bool) -> None:
     metavar="A,B,E",
     help="Comma-separated canonical parameters to fit (any numeric ones: A, B, E, p0, u0, ...).",
 )
-@click.option("--size-ratio", type=float, default=None, help="R_d = d_l/d_s (>= 1). Default 2.")
-@click.option(
-    "--ic",
-    type=click.Choice(INITIAL_CONDITIONS),
-    default=None,
-    help="Start of the transient experiments (default stable).",
-)
-@click.option("--param", "params", multiple=True, metavar="NAME=VALUE", help=_BIDISPERSE_PARAM_HELP)
+@_size_ratio_option()
+@_ic_option("Start of the transient experiments (default stable).")
+@_param_option(_BIDISPERSE_PARAM_HELP)
 @click.option(
     "--start",
     "starts",
@@ -606,23 +614,12 @@ def verify(quick: bool) -> None:
     metavar="NAME=VALUE",
     help="Starting value of a fitted parameter (repeatable; default: Table 1).",
 )
-@click.option(
-    "--config",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    default=None,
-    help="TOML: canonical parameters, ic, nz, and [experiments.NAME] tables of conditions.",
+@_in_file(
+    "--config", "TOML: canonical parameters, ic, nz, and [experiments.NAME] tables of conditions."
 )
-@click.option(
-    "--out",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help="Write the fit to this NetCDF file.",
-)
-@click.option(
-    "--plot",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Figure of data, fit and residuals (PNG/PDF); with mcmc also NAME_corner.SUFFIX.",
+@_out_file("--out", "Write the fit to this NetCDF file.", required=True)
+@_out_file(
+    "--plot", "Figure of data, fit and residuals (PNG/PDF); with mcmc also NAME_corner.SUFFIX."
 )
 @click.option(
     "--method",

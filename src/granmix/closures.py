@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import expit
 
-from .params import Parameters
+from .params import ParameterError, Parameters
 from .profiles import (
     DepthFactor,
     PressureProfile,
@@ -667,4 +667,9 @@ def make_closure(params: Parameters, shear_profile: ShearData | None = None) -> 
     Closure
         An instance of the registered class.
     """
+    if not isinstance(params, Parameters):
+        raise ParameterError(
+            f"make_closure takes a granmix.Parameters, got {params!r} (a closure name goes in "
+            "Parameters(closure=...))"
+        )
     return CLOSURE_REGISTRY[params.closure](params, shear_profile)

@@ -8,6 +8,7 @@ and on a saved dataset.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -15,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq, minimize_scalar
 
 from .model import SegregationModel
+from .params import ParameterError
 
 __all__ = [
     "degree_of_segregation",
@@ -153,7 +155,8 @@ def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, 
     An edge no stronger than the curvature on the cell next to the wall is placed on that wall
     (:func:`edge_or_wall`), so a layer spanning the domain has delta_m = 1; so is a profile
     whose steepest face is next to a wall (a wall boundary layer rather than an interior
-    interface). A flat profile (max ``|grad|`` < ``flat_tol``) is fully mixed: (0, 1, 1).
+    interface). A flat profile (max ``|grad|`` < ``flat_tol``) is fully mixed: (0, 1, 1); one
+    with a NaN or inf gives (NaN, NaN, NaN).
 
     Returns
     -------
@@ -161,6 +164,10 @@ def mixing_layer(phi: ArrayLike, flat_tol: float = 1e-8) -> tuple[float, float, 
         Lower edge, upper edge and delta_m = z2 - z1, in units of h.
     """
     phi = np.asarray(phi, dtype=float)
+    if phi.ndim != 1:
+        raise ParameterError(f"mixing_layer takes a 1-D profile, got shape {phi.shape}")
+    if not np.all(np.isfinite(phi)):
+        return math.nan, math.nan, math.nan  # no layer in a profile that is not finite
     n = phi.size
     dz = 1.0 / n
     grad = np.abs(np.diff(phi)) / dz  # at faces z = (j + 1) dz

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
-from .params import ParameterError, real_array
+from .params import ParameterError, real_array, real_number
 
 __all__ = [
     "INITIAL_CONDITIONS",
@@ -40,7 +40,9 @@ def initial_profile(ic: str, grid: Grid, small_fraction: float = 0.5) -> NDArray
     small_fraction
         K in (0, 1).
     """
-    k = small_fraction
+    k = real_number("small_fraction", small_fraction)
+    if not 0.0 < k < 1.0:
+        raise ParameterError(f"small_fraction={k:g} is outside the accepted range (0, 1)")
     if ic == "stable":
         return _fraction_below(grid, k)
     if ic == "unstable":
@@ -115,7 +117,8 @@ def mixture_initial_profile(
 def check_mixture_profile(phi0: ArrayLike, n: int, nz: int | None = None) -> NDArray[np.float64]:
     """Validate a user-supplied N-species start (N, nz): finite, in [0, 1], columns summing to 1
     within 1e-9, every species present (mean in (0, 1)). An (nz, N) table (one column per
-    species, as in a file) is transposed."""
+    species, as in a file) is transposed; a square one (nz = N) is read as (N, nz), one row per
+    species, since its orientation cannot be told from its shape."""
     arr = real_array(phi0, "initial profile")
     if arr.ndim == 2 and arr.shape[0] != n and arr.shape[1] == n:
         arr = arr.T

@@ -72,11 +72,12 @@ def _as_list(name: str, value: Any) -> list[float]:
                 ) from None
         items = out
     elif isinstance(value, (list, tuple, np.ndarray)):
-        items = (
-            list(np.asarray(value, dtype=object).ravel())
-            if isinstance(value, np.ndarray)
-            else list(value)
-        )
+        if isinstance(value, np.ndarray) and value.ndim != 1:
+            raise ParameterError(
+                f"{name} must be a flat list of real numbers (one per species), got an array of "
+                f"shape {value.shape}"
+            )
+        items = list(value)
     else:
         raise ParameterError(
             f"{name} must be a list of real numbers ({MIXTURE_FIELD_DOCS[name]}), got {value!r}"
@@ -168,6 +169,11 @@ class Mixture:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> Mixture:
         """From ``diameters``, ``fractions`` (both required) and optional ``densities``."""
+        if not isinstance(values, Mapping):
+            raise ParameterError(
+                f"a mixture is built from a mapping of names to values (diameters, fractions, "
+                f"densities), got a {type(values).__name__}"
+            )
         missing = [n for n in ("diameters", "fractions") if n not in values]
         if missing:
             raise ParameterError(

@@ -98,6 +98,8 @@ def required_nz(params: Parameters, at_least: int = 250) -> int:
     int
         nz.
     """
+    if not isinstance(params, Parameters):
+        raise ParameterError(f"params must be a granmix.Parameters, got a {type(params).__name__}")
     closure = make_closure(params.replace(shear="uniform"))  # the shear rate cancels from Pe
     if closure.unbounded_peclet:
         pe = closure.kappa_max() * float(closure.depth_factor(0.5))

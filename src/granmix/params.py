@@ -102,12 +102,16 @@ def whole_number(name: str, value: Any) -> int:
 
 
 def _check_finite(name: str, value: float) -> float:
-    if isinstance(value, (bool, str, bytes)):
+    if isinstance(value, (bool, str, bytes)) or np.iscomplexobj(value):
         raise ParameterError(f"{name} must be a real number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+    except OverflowError:  # an int too large for a float (10**400)
+        text = repr(value)
+        shown = text if len(text) <= 24 else f"an integer of {len(text)} digits"
+        raise ParameterError(f"{name} must be finite, got {shown}") from None
     if not math.isfinite(v):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     return v
@@ -121,13 +125,17 @@ def real_array(
     numpy casts a complex array to real with only a warning (dropping the imaginary part);
     input data are refused instead, naming ``what`` and what was ``expected``.
     """
-    if np.iscomplexobj(values):
+    try:
+        complex_values = np.iscomplexobj(values)  # ragged nesting raises here too
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be {expected}") from None
+    if complex_values:
         raise ParameterError(f"{what} must be real numbers, got complex values")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", np.exceptions.ComplexWarning)
             return np.array(values, dtype=float)
-    except (TypeError, ValueError, np.exceptions.ComplexWarning):
+    except (TypeError, ValueError, OverflowError, np.exceptions.ComplexWarning):
         raise ParameterError(f"{what} must be {expected}") from None
 
 
@@ -271,16 +279,27 @@ class Parameters:
         computed from such a set, so it is refused here, naming the inputs that set the value.
         """
         derived = (
-            ("the layer height h", self.layer_height, "mu_w, mu1, p0, rho_grain, g, phi_solid"),
-            ("the shear rate u0/h", self.shear_rate, "u0 and the inputs of h"),
-            ("the small-grain diameter d_l/R_d", self.d_small, "d_large, size_ratio"),
+            (
+                "the layer height h",
+                lambda: self.layer_height,
+                "mu_w, mu1, p0, rho_grain, g, phi_solid",
+            ),
+            ("the shear rate u0/h", lambda: self.shear_rate, "u0 and the inputs of h"),
+            ("the small-grain diameter d_l/R_d", lambda: self.d_small, "d_large, size_ratio"),
         )
-        for what, value, inputs in derived:
+        for what, get, inputs in derived:  # in order: h is checked before u0/h divides by it
+            value = get()
             if not (math.isfinite(value) and _TINY <= value <= _HUGE):
                 raise ParameterError(
                     f"{what} = {value:g} is outside what can be computed [{_TINY:g}, {_HUGE:g}]: "
                     f"check {inputs}"
                 )
+        rate = self.A * self.shear_rate  # in D = A gdot dbar^2: tiny is fine (Pe -> inf), not inf
+        if not (math.isfinite(rate) and rate <= _HUGE):
+            raise ParameterError(
+                f"the diffusion rate A u0/h = {rate:g} s-1 is beyond what can be computed "
+                f"({_HUGE:g}): check A, u0 and the inputs of h"
+            )
         if not self.d_large < self.layer_height:
             raise ParameterError(
                 f"d_large={self.d_large:g} m is not smaller than the layer height h = "
@@ -306,6 +325,11 @@ class Parameters:
                 f"parameters must be a mapping of canonical names to values, got {values!r}"
             )
         names = cls.field_names()
+        if base is not None and not isinstance(base, Parameters):
+            raise ParameterError(f"base must be a granmix.Parameters, got a {type(base).__name__}")
+        odd = [k for k in values if not isinstance(k, str)]
+        if odd:
+            raise ParameterError(f"parameter names must be text, got {odd[0]!r}")
         unknown = sorted(set(values) - set(names))
         if unknown:
             raise ParameterError(
@@ -314,7 +338,11 @@ class Parameters:
         clean: dict[str, Any] = {}
         for key, val in values.items():
             if key in _CHOICES:
-                clean[key] = str(val).strip()
+                if not isinstance(val, str):
+                    raise ParameterError(
+                        f"{key} must be a name (one of: {', '.join(_CHOICES[key])}), got {val!r}"
+                    )
+                clean[key] = val.strip()
             elif isinstance(val, str):
                 try:
                     clean[key] = float(val)
@@ -325,7 +353,13 @@ class Parameters:
         return dataclasses.replace(base or cls(), **clean)
 
     def replace(self, **changes: Any) -> Parameters:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again); an unknown name is refused with
+        the list of accepted names."""
+        unknown = sorted(set(changes) - set(self.field_names()))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter {unknown[0]!r}; accepted names: {', '.join(self.field_names())}"
+            )
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:

@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .params import ParameterError, real_array, real_number, whole_number
+from .params import _HUGE, _TINY, ParameterError, real_array, real_number, whole_number
 
 __all__ = ["N_BINS_MAX", "PASSING_TOL", "lognormal_bins", "sieve_bins"]
 
@@ -111,7 +111,15 @@ def lognormal_bins(
     mass = _normal_mass(a, b)
     pdf = np.exp(-0.5 * edges**2) / math.sqrt(2 * math.pi)
     mean_z = (pdf[:-1] - pdf[1:]) / mass
-    return np.exp(mu + s * mean_z), _unit_sum(mass)
+    with np.errstate(over="ignore", under="ignore"):
+        d = np.exp(mu + s * mean_z)
+    if not (d[0] >= _TINY and d[-1] <= _HUGE):
+        raise ParameterError(
+            f"d50={d50:g} m and sigma_g={sigma_g:g} give bin diameters from {d[0]:.3g} to "
+            f"{d[-1]:.3g} m, beyond what can be computed [{_TINY:g}, {_HUGE:g}]: narrow sigma_g "
+            "or n_sigma"
+        )
+    return d, _unit_sum(mass)
 
 
 def sieve_bins(sizes: ArrayLike, passing: ArrayLike) -> tuple[Array, Array]:
@@ -120,7 +128,8 @@ def sieve_bins(sizes: ArrayLike, passing: ArrayLike) -> tuple[Array, Array]:
     Bin k lies between sieves D_k < D_{k+1} with fraction
     :math:`f_k = P(D_{k+1}) - P(D_k)` and diameter :math:`d_k = \sqrt{D_k D_{k+1}}` (its
     volume-weighted geometric mean when P is linear in ln d in between). Bins with no material
-    (equal consecutive passing fractions) are dropped, so the model never sees a zero fraction.
+    (consecutive passing fractions within the tolerance 1e-9 of each other) are dropped, so the
+    model never sees a zero (or vanishing) fraction.
 
     Parameters
     ----------
@@ -169,6 +178,6 @@ def sieve_bins(sizes: ArrayLike, passing: ArrayLike) -> tuple[Array, Array]:
     ends = pp.copy()
     ends[0], ends[-1] = 0.0, 1.0  # within PASSING_TOL of these: take them as exact
     mass = np.diff(ends)
-    keep = mass > 0
+    keep = mass > PASSING_TOL  # within the curve's tolerance of empty: no material
     mid = np.sqrt(dd[:-1] * dd[1:])
     return mid[keep], _unit_sum(mass[keep])

@@ -110,3 +110,73 @@ def test_any_decades_give_results_in_range_or_a_granmix_error(lr, la, lb, le, lp
         assert np.all((run.phi >= -slack) & (run.phi <= 1 + slack))
     else:
         assert run.trajectory.message
+
+
+# ------------------------------------------------------------------ a hostile-input pass
+def _bad_calls():
+    import granmix as gm
+    from granmix.inference.synthetic import synthetic_data
+    from granmix.initial import initial_profile
+    from granmix.size_distribution import lognormal_bins
+
+    P = Parameters()
+    M = gm.Mixture([1e-4, 2e-4], [0.5, 0.5])
+    data = synthetic_data(P, [np.inf], np.linspace(0.02, 0.98, 12) * P.layer_height, 0.02, 1)
+    # (call, what the one-line message must say); each was a raw TypeError, ValueError,
+    # OverflowError, ZeroDivisionError or AttributeError, or a silent wrong acceptance
+    return [
+        (lambda: Parameters(p0=10**400), "p0 must be finite, got an integer of 401 digits"),
+        (lambda: Parameters(g=1e308), "the layer height h = 0 is outside"),
+        (lambda: Parameters(size_ratio=np.complex128(2 + 1j)), "size_ratio must be a real"),
+        (lambda: simulate(P, ic=[0.5] * 59 + [[0.5]]), "initial profile must be"),
+        (lambda: simulate(P, ic=None), "ic must be one of stable, unstable, mixed"),
+        (lambda: simulate(P, nz=50, throw="no"), "throw must be True or False"),
+        (lambda: simulate(P.replace(A=1e308), nz=50, t_end=100.0), "the diffusion rate A u0/h"),
+        (lambda: gm.simulate_batch(P), "params must be a sequence of granmix.Parameters"),
+        (lambda: gm.simulate_batch([{"size_ratio": 2}]), "params[0] must be a granmix.Param"),
+        (lambda: gm.simulate_batch([P], solver="EXTRAP"), "solver must be a granmix.Solver"),
+        (lambda: gm.simulate_batch([P], nz=60, t_end=[10.0]), "t_end must be a real number"),
+        (lambda: gm.simulate_batch([P], nz=60, t_end=True), "t_end must be a real number"),
+        (lambda: gm.simulate_batch([P], nz=60, t_hat=[[0, 1], [2, 3]]), "t_hat must be a non"),
+        (lambda: gm.simulate_batch([P], nz=60, t_hat=[-5, 0, 1]), "t_hat must be finite"),
+        (lambda: gm.simulate_batch([P, P], ic=[np.full(60, 0.5)] * 2, nz=60), "ic[0]='ndarray'"),
+        (lambda: gm.simulate_batch([P, P], ic=["stable"], nz=60), "ic: expected one value or 2"),
+        (lambda: Solver(method=["BDF"]), "method=['BDF'] is not known"),
+        (lambda: gm.simulate_mixture(P, M, solver="BDF"), "solver must be a granmix.Solver"),
+        (lambda: gm.simulate_mixture(P, M, nz=50, throw="no"), "throw must be True or False"),
+        (lambda: gm.simulate_mixture_batch(mixtures="abc", nz=50), "mixtures must be one granm"),
+        (lambda: gm.simulate_mixture_batch(params=(p for p in [P, P]), mixtures=M), "generator"),
+        (lambda: gm.Mixture(np.array([[1e-4, 2e-4], [3e-4, 4e-4]]), [0.25] * 4), "shape (2, 2)"),
+        (lambda: gm.Mixture.from_mapping([1, 2]), "got a list"),
+        (lambda: lognormal_bins(1e-4, 1e300, 5), "beyond what can be computed"),
+        (lambda: initial_profile("stable", Grid(50), 1.5), "small_fraction=1.5 is outside"),
+        (lambda: Parameters.from_mapping({1: 2}), "parameter names must be text, got 1"),
+        (lambda: Parameters.from_mapping({"A": 1}, base={"A": 1}), "base must be a granmix"),
+        (lambda: P.replace(foo=1), "unknown parameter 'foo'; accepted names: size_ratio"),
+        (lambda: Parameters.from_mapping({"closure": None}), "closure must be a name"),
+        (lambda: make_closure("trewhela2021"), "make_closure takes a granmix.Parameters"),
+        (lambda: required_nz({}), "params must be a granmix.Parameters"),
+        (lambda: gm.run_to_dataset(gm.simulate_mixture(P, M, nz=50)), "got a MixtureRun"),
+        (lambda: gm.fit([1, 2, 3], "B"), "data must be a CSV file's path or a FitData"),
+        (lambda: gm.fit(data, "B", nz="50"), "nz must be an integer"),
+        (lambda: gm.fit(data, "B", ic=np.full(50, 0.5)), "ic=a ndarray is not known"),
+        (lambda: gm.fit(data, "B", solver="BDF"), "solver must be a granmix.Solver"),
+    ]
+
+
+@pytest.mark.parametrize("k", range(36))
+def test_hostile_calls_are_one_parameter_error(k):
+    call, expect = _bad_calls()[k]
+    with pytest.raises(ParameterError) as info:
+        call()
+    assert expect in str(info.value) and "\n" not in str(info.value), str(info.value)
+
+
+def test_the_hostile_call_list_is_covered_whole():
+    assert len(_bad_calls()) == 36
+
+
+def test_a_profile_that_is_not_finite_has_no_mixing_layer():
+    from granmix import mixing_layer
+
+    assert all(math.isnan(v) for v in mixing_layer(np.full(50, np.nan)))

@@ -108,7 +108,7 @@ def fit(
         With ``method="mcmc"``, when the chain is too short to trust (the result says so too).
     """
     start_time = time.perf_counter()
-    if method not in METHODS:
+    if not isinstance(method, str) or method not in METHODS:
         raise ParameterError(f"method={method!r} is not known; choose one of: {', '.join(METHODS)}")
     space = Space.of(names)
     if method == "mcmc":
@@ -119,7 +119,14 @@ def fit(
     if not isinstance(params, Parameters):
         raise ParameterError(f"params must be a granmix.Parameters, got {params!r}")
     if not isinstance(data, FitData):
+        if not isinstance(data, (str, os.PathLike)):
+            raise ParameterError(
+                f"data must be a CSV file's path or a FitData (FitData.from_arrays(t, z, phi_s)), "
+                f"got a {type(data).__name__}"
+            )
         data = read_data(data)
+    if solver is not None and not isinstance(solver, Solver):
+        raise ParameterError(f"solver must be a granmix.Solver, got {solver!r}")
     forward = ForwardModel(data, params, space, _experiments(experiments), ic, nz, solver)
     if len(data) <= len(space):
         raise ParameterError(

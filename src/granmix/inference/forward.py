@@ -23,9 +23,10 @@ from numpy.typing import NDArray
 
 from ..closures import make_closure
 from ..exact.steady import SteadyStates
+from ..grid import Grid
 from ..initial import INITIAL_CONDITIONS
 from ..model import required_nz
-from ..params import ParameterError, Parameters
+from ..params import ParameterError, Parameters, whole_number
 from ..runs.batch import simulate_batch
 from ..solvers import Solver
 from .data import Experiment, FitData
@@ -80,9 +81,11 @@ class ForwardModel:
         solver: Solver | None = None,
     ) -> None:
         experiments = dict(experiments or {})
-        if ic not in INITIAL_CONDITIONS:
+        if not isinstance(ic, str) or ic not in INITIAL_CONDITIONS:
+            shown = repr(ic) if isinstance(ic, str) else f"a {type(ic).__name__}"
             raise ParameterError(
-                f"ic={ic!r} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)}"
+                f"ic={shown} is not known; choose one of: {', '.join(INITIAL_CONDITIONS)} "
+                "(the fits' transient runs start from a named start)"
             )
         self.data, self.space, self.solver = data, space, solver or FIT_SOLVER
         self.names = data.experiments
@@ -127,6 +130,8 @@ class ForwardModel:
         data.check_heights(self.base)
         self.start = space.check_start(base)
         need = max(required_nz(p, at_least=1) for p in self.base.values())
+        if nz is not None:
+            nz = Grid(whole_number("nz", nz)).nz  # a whole number in Grid's range
         self.nz = nz if nz is not None else max(need, 250)
         if self.nz < need:
             raise ParameterError(

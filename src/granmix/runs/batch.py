@@ -27,9 +27,9 @@ from ..diagnostics import (
 )
 from ..exact.steady import SteadyStates
 from ..grid import Grid
-from ..initial import initial_profile
+from ..initial import INITIAL_CONDITIONS, initial_profile
 from ..model import FastForm, SegregationModel, static_cells
-from ..params import ParameterError, Parameters, real_array
+from ..params import ParameterError, Parameters, real_array, real_number
 from ..solvers import Solver
 from ..solvers.base import t_end_diff
 from ..variables import Dims, variable
@@ -57,13 +57,45 @@ _BATCH_SCALARS = (
 )
 
 
-def _as_list(x, n: int) -> list:
+def _as_list(x, n: int, name: str = "ic") -> list:
     if isinstance(x, (str, Parameters)) or x is None:
         return [x] * n
-    x = list(x)
+    try:
+        x = list(x)
+    except TypeError:
+        raise ParameterError(f"{name} must be one value or a list of {n}, got {x!r}") from None
     if len(x) != n:
-        raise ParameterError(f"expected {n} values, got {len(x)}")
+        raise ParameterError(
+            f"{name}: expected one value or {n} values (one per case), got {len(x)}"
+        )
     return x
+
+
+def _parameter_list(params: object) -> list[Parameters]:
+    """``params`` as a list of :class:`Parameters`, or one ParameterError saying what it is."""
+    if isinstance(params, (Parameters, str, bytes, dict)) or not hasattr(params, "__iter__"):
+        raise ParameterError(
+            "params must be a sequence of granmix.Parameters (one per case), got "
+            + (f"one {type(params).__name__}" if params is not None else "None")
+        )
+    out = list(params)  # type: ignore[call-overload]
+    for k, p in enumerate(out):
+        if not isinstance(p, Parameters):
+            raise ParameterError(
+                f"params[{k}] must be a granmix.Parameters, got a {type(p).__name__}; build "
+                "one with Parameters(...) or Parameters.from_mapping({...})"
+            )
+    return out
+
+
+def _output_times(t_hat: ArrayLike) -> Array:
+    """The S(t) output times of :func:`simulate_batch` (t_hat): finite, >= 0, ascending."""
+    t = real_array(t_hat, "t_hat", "an array of times in units of h/f_sl(K)")
+    if t.ndim != 1 or t.size == 0:
+        raise ParameterError(f"t_hat must be a non-empty 1-D array of times, got shape {t.shape}")
+    if not np.all(np.isfinite(t)) or np.any(t < 0) or np.any(np.diff(t) < 0):
+        raise ParameterError("t_hat must be finite times >= 0 in ascending order")
+    return t
 
 
 def simulate_batch(
@@ -102,18 +134,29 @@ def simulate_batch(
     """
     from ..solvers.extrap import integrate_batch
 
+    if solver is not None and not isinstance(solver, Solver):
+        raise ParameterError(f"solver must be a granmix.Solver, got {solver!r}")
     solver = solver or Solver()
     if solver.method != "EXTRAP":
         raise ParameterError(f"simulate_batch runs method='EXTRAP' only, not {solver.method!r}")
-    params = list(params)
+    params = _parameter_list(params)
     n = len(params)
     ics = _as_list(ic, n)
+    for k, start in enumerate(ics):
+        if not isinstance(start, str) or start not in INITIAL_CONDITIONS:
+            raise ParameterError(
+                f"ic[{k}]={start if isinstance(start, str) else type(start).__name__!r} is not a "
+                "start of simulate_batch; choose one of: "
+                f"{', '.join(INITIAL_CONDITIONS)} (a user profile: granmix.simulate)"
+            )
     grid = Grid(nz)
     t_out = (
         np.concatenate([[0.0], np.geomspace(1e-3, 100.0, 199)])
         if t_hat is None
-        else np.asarray(t_hat, dtype=float)
+        else _output_times(t_hat)
     )
+    if t_end is not None:
+        t_end = real_number("t_end", t_end)
     out = {name: np.full(n, np.nan) for name in _BATCH_SCALARS}
     S = np.full((n, t_out.size), np.nan)
     final = np.full((n, nz), np.nan)

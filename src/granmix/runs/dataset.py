@@ -23,6 +23,7 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
+from ..params import ParameterError
 from ..variables import variable
 
 if TYPE_CHECKING:
@@ -45,6 +46,13 @@ def run_to_dataset(run: Run) -> xr.Dataset:
         The file contract of ``granmix run --out`` (variables of
         :data:`granmix.variables.VARIABLES`, parameters and solver record as attributes).
     """
+    from .single import Run
+
+    if not isinstance(run, Run):
+        raise ParameterError(
+            f"run_to_dataset takes a granmix.Run (from simulate), got a {type(run).__name__}; "
+            "every run object has its own run.to_dataset()"
+        )
     z1, z2, _ = run.mixing_layer
     z1e, z2e, _ = run.mixing_layer_exact
     exact = run.exact.profile(run.z_hat) if run.exact is not None else np.full(run.grid.nz, np.nan)

@@ -300,7 +300,7 @@ def simulate_mixture(
         ``"stable"`` (layers of thickness K_i h stacked in the closure's segregation order),
         ``"unstable"`` (reversed), ``"mixed"``, or an array (N, nz) (or (nz, N): one column per
         species) of initial cell averages whose columns sum to 1; its means replace the
-        mixture's fractions.
+        mixture's fractions. A square array (nz = N) is read as (N, nz).
     nz
         Number of cells (default 250, or more where the cell Peclet number needs it).
     method
@@ -320,6 +320,8 @@ def simulate_mixture(
         An N-species closure name (:data:`~granmix.mixture_closures.MIXTURE_CLOSURE_REGISTRY`)
         or object; default ``params.closure``.
     """
+    if not isinstance(throw, (bool, np.bool_)):
+        raise ParameterError(f"throw must be True or False, got {throw!r}")
     case = _prepare(params, mixture, ic, nz, method, t_end, solver, shear_profile, closure, False)
     if _uses_compiled(case):
         # the ill-posedness check (numpy, ~4 ms for ten species) runs in this thread while the
@@ -411,6 +413,8 @@ def _prepare(  # noqa: PLR0913
     mixture = Mixture.from_parameters(params) if mixture is None else mixture
     if not isinstance(mixture, Mixture):
         raise ParameterError(f"mixture must be a granmix.Mixture, got {mixture!r}")
+    if solver is not None and not isinstance(solver, Solver):
+        raise ParameterError(f"solver must be a granmix.Solver, got {solver!r}")
     solver = solver or Solver(method=method)
     if nz is not None:
         nz = whole_number("nz", nz)
@@ -445,6 +449,12 @@ def _prepare(  # noqa: PLR0913
 def _per_case(value: Any, n: int, name: str, single: tuple[type, ...]) -> list[Any]:
     if value is None or isinstance(value, single):
         return [value] * n
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Sequence):
+        kinds = " or ".join(f"granmix.{t.__name__}" for t in single)
+        raise ParameterError(
+            f"{name} must be one {kinds} or a list of them (one per case), got a "
+            f"{type(value).__name__}"
+        )
     out = list(value)
     if len(out) != n:
         raise ParameterError(f"{name}: expected one value or {n} values, got {len(out)}")
@@ -499,6 +509,8 @@ def simulate_mixture_batch(
     list of MixtureRun
         One run per case, in input order.
     """
+    if not isinstance(throw, (bool, np.bool_)):
+        raise ParameterError(f"throw must be True or False, got {throw!r}")
     many = [
         x for x in (params, mixtures) if x is not None and not isinstance(x, (Parameters, Mixture))
     ]

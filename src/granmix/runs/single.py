@@ -35,7 +35,7 @@ from ..exact.steady import (
     UniformSteadyState,
 )
 from ..grid import Grid
-from ..initial import check_initial_profile, initial_profile
+from ..initial import INITIAL_CONDITIONS, check_initial_profile, initial_profile
 from ..model import SegregationModel, required_nz, static_cells
 from ..params import ParameterError, Parameters, real_number, whole_number
 from ..profiles import ShearData
@@ -293,6 +293,8 @@ def simulate(
         )
     if solver is not None and not isinstance(solver, Solver):
         raise ParameterError(f"solver must be a granmix.Solver, got {solver!r}")
+    if not isinstance(throw, (bool, np.bool_)):
+        raise ParameterError(f"throw must be True or False, got {throw!r}")
     solver = solver or Solver(method=method)
     if nz is not None:
         nz = whole_number("nz", nz)
@@ -300,6 +302,11 @@ def simulate(
         t_end = real_number("t_end", t_end, finite=False)
         if not (np.isfinite(t_end) and t_end > 0):
             raise ParameterError(f"t_end={t_end!r} s is outside the accepted range (0, inf)")
+    if ic is None or isinstance(ic, (bool, int, float, complex, np.number)):
+        raise ParameterError(
+            f"ic must be one of {', '.join(INITIAL_CONDITIONS)} or an array of initial cell "
+            f"averages, got {ic!r}"
+        )
     if not isinstance(ic, str):
         phi0 = check_initial_profile(ic, nz)
         nz = phi0.size

@@ -139,7 +139,7 @@ class Solver:
     n_out: int = 201
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
+        if not isinstance(self.method, str) or self.method not in METHODS:
             raise ParameterError(
                 f"method={self.method!r} is not known; choose one of: {', '.join(METHODS)}"
             )
@@ -226,6 +226,11 @@ def t_end_diff(t_end: float, seconds_per_t_diff: float) -> float:
     float
         t_end in t_D.
     """
+    if not (math.isfinite(seconds_per_t_diff) and seconds_per_t_diff > 0.0):
+        raise ParameterError(
+            f"the diffusion time h^2/D = {seconds_per_t_diff:g} s is outside what can be "
+            "computed (0, inf): check A and the grain sizes, u0 and the inputs of h"
+        )
     t_diff = t_end / seconds_per_t_diff
     if not t_diff <= T_END_DIFF_MAX:
         raise ParameterError(

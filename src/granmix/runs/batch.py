@@ -78,7 +78,7 @@ def _parameter_list(params: object) -> list[Parameters]:
             "params must be a sequence of granmix.Parameters (one per case), got "
             + (f"one {type(params).__name__}" if params is not None else "None")
         )
-    out = list(params)  # type: ignore[call-overload]
+    out = list(params)
     for k, p in enumerate(out):
         if not isinstance(p, Parameters):
             raise ParameterError(

@@ -102,12 +102,29 @@ def _in_file(name: str, text: str, required: bool = False) -> Any:
     )
 
 
-def _out_file(name: str, text: str, required: bool = False) -> Any:
-    """An output (or data) file option; checked by :func:`check_output_file` where written."""
+def _out_file(name: str, text: str, required: bool = False, example: str = "") -> Any:
+    """An output file option (``--out``, ``--plot``): the path as given is checked by
+    :func:`~granmix.io.atomic.check_file_path` (click would drop a final ``/``, writing a file
+    named after the folder, and turn an empty path into ``.``); the rest by
+    :func:`check_output_file` where the command writes."""
+
+    def checked(ctx: click.Context, param: click.Parameter, value: str | None) -> Path | None:
+        if value is None:
+            return None
+        from .io.atomic import check_file_path
+
+        return check_file_path(value, name, example or f"out{Path(value).suffix or '.nc'}")
+
     return click.option(
-        name, type=click.Path(dir_okay=False, path_type=Path), default=None, required=required,
-        help=text,
-    )  # fmt: skip
+        name, type=str, default=None, required=required, callback=checked, help=text
+    )
+
+
+def _data_file(name: str, text: str) -> Any:
+    """An input data file option, read (and checked) by :func:`~granmix.io.config.read_table`."""
+    return click.option(
+        name, type=click.Path(dir_okay=False, path_type=Path), default=None, help=text
+    )
 
 
 def _size_ratio_option(text: str = "R_d = d_l/d_s (>= 1). Default 2.") -> Any:
@@ -167,12 +184,12 @@ def cli() -> None:
 @_in_file("--config", "TOML file with canonical names (see docs/usage.md).")
 @_out_file("--out", "Write the run to this NetCDF file.")
 @_out_file("--plot", "Write a figure of the run (PNG/PDF).")
-@_out_file(
+@_data_file(
     "--shear-profile",
     "Text/CSV file for shear=profile: gdot values at equally spaced heights from 0 to h, or "
     "two columns z [m], gdot [s-1]; rescaled so that int gdot dz = u0.",
 )
-@_out_file(
+@_data_file(
     "--initial-profile",
     "Text/CSV file of initial phi_s cell averages, bottom to top (nz = its length; K = its "
     "mean); with N species one column per species (the fractions are its depth means). "

@@ -529,3 +529,18 @@ def test_identical_species_show_in_the_order_and_have_no_layer(capsys):
     out = capsys.readouterr().out
     assert "steady order    0 = 1 < 2 (bottom to top; = : species that do not segregate)" in out
     assert "delta_m 0|1     nan" in out
+
+
+@pytest.mark.parametrize(
+    ("out", "expect"),
+    [
+        ("sub/newdir/", "names a folder, not a file"),  # click dropped the "/": a file 'newdir'
+        ("", "--out is empty"),  # click made it '.'
+    ],
+)
+def test_out_as_given_is_checked_before_click_normalises_it(
+    out, expect, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    _fails(["run", "--nz", "60", "--out", out], capsys, expect)
+    assert not (tmp_path / "sub").exists()

@@ -72,9 +72,9 @@ def check_output_file(path: Path, what: str, suffixes: Iterable[str] | None = No
     if suffixes is not None:
         allowed = sorted(set(suffixes))
         if path.suffix.lower() not in allowed:
+            has = f"has suffix {path.suffix!r}" if path.suffix else "has no suffix"
             raise ParameterError(
-                f"{what} {str(path)!r} has suffix {path.suffix or '(none)'!r}; choose one of: "
-                + ", ".join(allowed)
+                f"{what} {str(path)!r} {has}; choose one of: " + ", ".join(allowed)
             )
     where = _effective(path)
     if where.exists() and where.is_dir():

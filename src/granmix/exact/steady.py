@@ -44,6 +44,7 @@ together; the others in groups of one closure form, on ragged quadrature and edg
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -179,75 +180,338 @@ def _cell_nodes(nz: int, lo: ArrayLike, n_gauss: int) -> tuple[Array, Array, Arr
     return nodes.reshape(lo.shape[0], -1), 0.5 * (b - a), w
 
 
+# ---------------------------------------------------------------------- near phi = K
+#: the largest Pe(phi) for which a steady state is solved about phi = K ("nearly uniform"): the
+#: logit then moves by at most this much across the layer. Its offset form G(u) = z0 - z_hat
+#: would lose every digit as Pe -> 0 (z0 ~ ln(Pe)/Pe while z_hat is O(1)), and S_inf ~ Pe^2/48
+#: written as mean (1 - mean) - int phi (1 - phi) dz would be a difference of two O(1) terms.
+_MILD_PE = 4.0
+#: in the series of the log1p remainders below, |t| = |y/(2 + y)| up to which the series is
+#: summed (_LOG1P_TERMS terms reach 1e-20); beyond it the direct form is well conditioned
+_LOG1P_SERIES_T, _LOG1P_TERMS = 0.7, 64
+
+
+def _deviation(delta: Array, k: Array) -> tuple[Array, Array, Array, Array, Array]:
+    """phi = expit(logit K + delta) about K, without cancellation or overflow for any delta.
+
+    Returns (phi - K, ln(phi/K), ln((1 - phi)/(1 - K)), phi, 1 - phi). With e = exp(-|delta|),
+    delta >= 0 gives phi/K = 1/s, s = K + (1 - K) e, so phi - K = K (1 - K)(1 - e)/s; delta < 0
+    is the same with the species swapped (K -> 1 - K, phi -> 1 - phi). Each log is a log1p of a
+    small positive or negative argument, or the log of a ratio far from 1, never a difference of
+    logs that nearly cancel; K and 1 - K are never recomputed from each other's complement.
+    """
+    delta, k = np.broadcast_arrays(np.asarray(delta, dtype=float), np.asarray(k, dtype=float))
+    ad = np.abs(delta)
+    pos = delta >= 0
+    kp, kq = np.where(pos, k, 1.0 - k), np.where(pos, 1.0 - k, k)  # toward, away from
+    e, em = np.exp(-ad), -np.expm1(-ad)
+    s = kp + kq * e
+    dev = kp * kq * em / s
+    x = -kq * em  # ln(phi/K) = -log1p(x) (delta >= 0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        near = np.where(x >= -0.5, -np.log1p(x), -np.log(s))
+        far = np.where(ad < 700.0, -np.log1p(kp * np.expm1(np.minimum(ad, 700.0))), -ad - np.log(s))
+    d = np.where(pos, dev, -dev)
+    log_k, log_1 = np.where(pos, near, far), np.where(pos, far, near)
+    return d, log_k, log_1, k * np.exp(log_k), (1.0 - k) * np.exp(log_1)
+
+
+def _log1p_ratios(y: Array, log1p_y: Array) -> tuple[Array, Array]:
+    r"""(N1, N2) = ((log1p y - y)/y^2, (log1p y - y + y^2/2)/y^3), accurate for every y > -1.
+
+    With t = y/(2 + y), log1p(y) = 2 atanh(t) = 2 (t + t^3/3 + ...), so both remainders are
+    sums of terms of one sign (N1 -> -1/2, N2 -> 1/3 as y -> 0), summed as a series in t^2 for
+    |t| <= 0.7; beyond, the direct forms (``log1p_y`` given: a log of a ratio far from 1, exact
+    even where the ratio's numerator underflowed) are well conditioned.
+    """
+    y = np.asarray(y, dtype=float)
+    t = y / (2.0 + y)
+    s = t * t
+    total = np.zeros_like(s)  # sum_k s^k/(2k + 3)
+    for j in range(_LOG1P_TERMS - 1, -1, -1):
+        total = total * s + 1.0 / (2 * j + 3)
+    q = 1.0 / (2.0 + y)
+    n1_series = (-1.0 + 2.0 * y * total * q * q) * q
+    n2_series = 0.5 * q + 2.0 * total * q**3
+    direct = np.abs(t) > _LOG1P_SERIES_T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        yd = np.where(direct, y, 1.0)
+        n1_direct = (np.asarray(log1p_y, dtype=float) / yd - 1.0) / yd
+        n2_direct = (n1_direct + 0.5) / yd
+    return np.where(direct, n1_direct, n1_series), np.where(direct, n2_direct, n2_series)
+
+
 # ---------------------------------------------------------------------- closed form (a + b(1-phi))
 class _ClosedForm:
-    """Steady states with kappa = a + b (1 - phi) at uniform pressure, many cases (first axis)."""
+    r"""Steady states with kappa = a + b (1 - phi) at uniform pressure, many cases (first axis).
 
-    def __init__(self, form: LinearPeclet, small_fraction: Array, z0: Array | None = None) -> None:
+    Each case is fixed by ``z_k``, the height where phi = K (in (0, 1) for every Pe), solved from
+    the mass condition, in one of two ways:
+
+    * Pe(0) = c = a + b > ``_MILD_PE``: the offset form z_hat = o - G(u), o = z_k + G(logit K),
+      with the closed-form mass H(u(0)) - H(u(1)) = K (:meth:`LinearPeclet.mass_antiderivative`);
+    * c <= ``_MILD_PE`` (nearly uniform): about phi = K, with Delta = u - logit K,
+
+      .. math::  \hat G(\Delta) = c\,[G(u) - G(\mathrm{logit}\,K)] = c\,(z_k - \hat z),
+                 \qquad \hat G = \ln\frac{\phi}{K} + \ln\frac{c - bK}{c - b\phi}
+                 + \frac{c}{a}\ln\frac{c + a e^{u}}{c + a e^{u_K}},
+
+      three logs of one sign (that of Delta), each a log1p of a small argument, so that the
+      profile's deviation from K is exact to round-off however small Pe is.
+
+    The mass and variance integrals, int (phi - K) dz and int (phi - K)^2 dz, are closed forms
+    in the wall deviations d = phi - K (:meth:`_moments`); S_inf comes from the variance where
+    S_inf < 1/2 (mean (1 - mean) - int phi (1 - phi) dz would cancel there) and from
+    :func:`steady_segregation` where it is larger.
+    """
+
+    def __init__(self, form: LinearPeclet, small_fraction: Array, z_k: Array | None = None) -> None:
         self.form = form
         self.k = np.asarray(small_fraction, dtype=float)
         self.n = self.k.size
-        self._rows = form.take(np.arange(self.n)[:, None])  # parameters as (cases, 1)
-        self._walls: Array | None = None
-        self.z0 = self._solve_mass() if z0 is None else np.asarray(z0, dtype=float)
+        self.a = np.broadcast_to(np.asarray(form.a, dtype=float), self.k.shape)
+        self.b = np.broadcast_to(np.asarray(form.b, dtype=float), self.k.shape)
+        self.c = self.a + self.b
+        self.u_k = np.log(self.k) - np.log1p(-self.k)
+        self.mild = self.c <= _MILD_PE
+        self._near, self._far = np.flatnonzero(self.mild), np.flatnonzero(~self.mild)
+        self._walls: Array | None = None  # phi at z_hat = 0, 1 (cases, 2)
+        self._wall_u: Array | None = None  # u there
+        self.z_k = self._solve_mass() if z_k is None else np.asarray(z_k, dtype=float)
+        #: offsets of the offset-form cases, z_hat = o - G(u) (NaN for the nearly uniform ones)
+        self._offset = np.full(self.n, np.nan)
+        far = self._far
+        if far.size:
+            self._offset[far] = self.z_k[far] + self.form.take(far).G(self.u_k[far])
 
-    def _logit(self, z: Array, guess: Array | None = None, z0: Array | None = None) -> Array:
-        """u at heights z (common (m,) or per case (cases, m)) for offsets z0."""
-        z0 = self.z0 if z0 is None else z0
-        w = z0[:, None] - (z[None, :] if z.ndim == 1 else z)
-        return invert_G(
-            self._rows.G_kappa, w, _asymptote_start(self._rows, w) if guess is None else guess
-        )
+    # ------------------------------------------------------------------ the two forms
+    def _G(self, u: Array, rows: Index) -> Array:
+        """G(u) of the cases ``rows`` (u: (rows,) or (rows, m))."""
+        return self.form.take(rows if u.ndim == 1 else rows[:, None]).G(u)
 
+    def _far_logit(self, w: Array, rows: Index, guess: Array | None = None) -> Array:
+        """u with G(u) = w (rows, m) for offset-form cases (:func:`invert_G`)."""
+        form = self.form.take(rows[:, None])
+        return invert_G(form.G_kappa, w, _asymptote_start(form, w) if guess is None else guess)
+
+    def _centred_G(self, delta: Array, rows: Index) -> tuple[Array, Array]:
+        """(G_hat(Delta), dG_hat/dDelta = c/kappa) of the nearly uniform cases ``rows``."""
+        a, b, c, k = (x[rows][:, None] for x in (self.a, self.b, self.c, self.k))
+        d, log_k, _, phi, one_minus = _deviation(delta, k)
+        kap = a + b * one_minus
+        with np.errstate(over="ignore", invalid="ignore"):
+            # ln[(c - bK)/(c - b phi)] and ln[(c + a e^u)/(c + a e^uK)], each as a log1p of a
+            # positive argument (so never of a ratio near 0, where a << b)
+            log_b = np.where(d >= 0, np.log1p(b * d / kap), -np.log1p(-b * d / (a + b * (1 - k))))
+            rho_k = a * k / (c * (1.0 - k) + a * k)
+            rho_phi = a * phi / (c * one_minus + a * phi)
+            up = np.log1p(rho_k * np.expm1(np.minimum(delta, 700.0)))
+            down = -np.log1p(rho_phi * np.expm1(np.minimum(-delta, 700.0)))
+        log_a = np.where(delta >= 0, up, down)
+        return log_k + log_b + (c / a) * log_a, c / kap
+
+    def _near_delta(self, target: Array, rows: Index, guess: Array) -> Array:
+        """Delta with G_hat(Delta) = target (rows, m): Newton (G_hat is convex and increasing
+        with G_hat' in [1, c/a], so it converges from any start), to a relative step of 4e-16."""
+        x = np.asarray(guess, dtype=float)
+        for _ in range(60):
+            g, slope = self._centred_G(x, rows)
+            step = (g - target) / slope
+            x = x - step
+            if np.all(np.abs(step) <= 4e-16 * np.abs(x)):
+                break
+        return x
+
+    def _near_start(self, z: Array, rows: Index, z_k: Array) -> tuple[Array, Array]:
+        """(target c (z_k - z), its linear inverse kappa(K)(z_k - z)) at heights z (rows, m)."""
+        w = z_k[:, None] - z
+        kap_k = (self.a + self.b * (1.0 - self.k))[rows][:, None]
+        return self.c[rows][:, None] * w, kap_k * w
+
+    # ------------------------------------------------------------------ the mass condition
     def _solve_mass(self) -> Array:
-        """z0 from int phi dz = H(u(0)) - H(u(1)) = K by safeguarded Newton (d mass/d z0 =
-        phi(0) - phi(1)), all cases at once; each Newton in u warm-starts from the last z0 (G'
-        >= 1/c, so u moves by at most c |dz0|)."""
-        a, k = self.form.a, self.k
-        lo, hi = -200.0 / a - 5.0, 200.0 / a + 5.0
-        z0 = np.full(self.n, 0.5)
+        z_k = np.full(self.n, 0.5)
+        self._wall_u = np.zeros((self.n, 2))
+        if self._far.size:
+            z_k[self._far] = self._solve_offset(self._far)
+        if self._near.size:
+            z_k[self._near] = self._solve_centred(self._near)
+        self._walls = expit(self._wall_u)
+        return z_k
+
+    def _solve_offset(self, rows: Index) -> Array:
+        r"""z_k of offset-form cases, by safeguarded Newton on the offset o = z_k + G(logit K) in
+        (G(logit K), G(logit K) + 1), all at once (d mass/d o = phi(0) - phi(1)); each Newton in
+        u warm-starts from the last o (G' >= 1/c, so u moves by at most c |do|).
+
+        The mass condition is int phi dz = (1/a) [ln((c - b phi)/(1 - phi))]_{phi1}^{phi0} = K
+        for K <= 1/2 and int (1 - phi) dz = (1/c) [ln(phi/(c - b phi))]_{phi1}^{phi0} = 1 - K
+        above, each log a ratio of the two walls' values (:meth:`_wall_log_ratios`): both keep
+        their relative precision for K or 1 - K down to 1e-300, where a difference of
+        :meth:`~granmix.closures.LinearPeclet.mass_antiderivative` values of order 1 would not.
+        """
+        a, c, k = self.a[rows], self.c[rows], self.k[rows]
+        g_k = self._G(self.u_k[rows], rows)
+        lo, hi = g_k.copy(), g_k + 1.0
+        o = g_k + 0.5
         walls = np.array([0.0, 1.0])
+        low = k <= 0.5
         u = None
         for _ in range(200):
-            u = self._logit(walls, u, z0)
-            h = self._rows.mass_antiderivative(u)
-            phi = expit(u)
-            err = h[:, 0] - h[:, 1] - k
-            lo, hi = np.where(err < 0, z0, lo), np.where(err > 0, z0, hi)
-            new = z0 - err / np.maximum(phi[:, 0] - phi[:, 1], 1e-300)
+            u = self._far_logit(o[:, None] - walls, rows, u)
+            log_phi, log_rest, log_b, gap = self._wall_log_ratios(u, rows)
+            err = np.where(low, (log_b - log_rest) / a - k, (1.0 - k) - (log_phi - log_b) / c)
+            lo, hi = np.where(err < 0, o, lo), np.where(err > 0, o, hi)
+            new = o - err / np.maximum(gap, 1e-300)
             new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
-            done = np.all(np.abs(new - z0) <= 1e-15 * (1 + np.abs(z0)))
-            z0 = new
+            done = np.all(np.abs(new - o) <= 1e-15 * (1 + np.abs(o)))
+            o = new
             if done:
                 break
-        self._walls = expit(self._logit(walls, u, z0))
-        return z0
+        z_k = o - g_k
+        # the walls of the state held by z_k (its offset is recomputed from it)
+        o = z_k + g_k
+        assert self._wall_u is not None
+        self._wall_u[rows] = self._far_logit(o[:, None] - walls, rows, u)
+        return z_k
 
+    def _wall_log_ratios(self, u: Array, rows: Index) -> tuple[Array, Array, Array, Array]:
+        """(ln(phi0/phi1), ln((1-phi0)/(1-phi1)), ln((c-b phi0)/(c-b phi1)), phi0 - phi1) from
+        u at the walls (rows, 2): the ratios of logs as differences of ln phi = -log1p(e^-u)
+        (exact to relative round-off for phi near 1 and near 0), the gap phi0 - phi1 from
+        whichever of phi and 1 - phi is the smaller."""
+        log_phi = -np.logaddexp(0.0, -u)  # ln phi
+        log_rest = -np.logaddexp(0.0, u)  # ln(1 - phi)
+        phi, rest = expit(u), expit(-u)
+        gap = np.where(phi[:, 1] >= 0.5, rest[:, 1] - rest[:, 0], phi[:, 0] - phi[:, 1])
+        a, b = self.a[rows], self.b[rows]
+        x = -b * gap / (a + b * rest[:, 1])  # (c - b phi0)/(c - b phi1) = 1 + x
+        ratio = (a + b * rest[:, 0]) / (a + b * rest[:, 1])
+        log_b = np.where(x >= -0.5, np.log1p(x), np.log(ratio))
+        return log_phi[:, 0] - log_phi[:, 1], log_rest[:, 0] - log_rest[:, 1], log_b, gap
+
+    def _solve_centred(self, rows: Index) -> Array:
+        """z_k of nearly uniform cases: int (phi - K) dz = 0 (:meth:`_moments`, increasing in
+        z_k, with slope phi(0) - phi(1)) by Newton safeguarded by bisection on (0, 1)."""
+        k = self.k[rows][:, None]
+        walls = np.array([0.0, 1.0])
+        z = np.full(rows.size, 0.5)
+        lo, hi = np.zeros(rows.size), np.ones(rows.size)
+        delta = None
+        at_walls = np.broadcast_to(walls, (rows.size, 2))
+        for _ in range(100):
+            target, start = self._near_start(at_walls, rows, z)
+            delta = self._near_delta(target, rows, start if delta is None else delta)
+            mass, _ = self._moments(delta, rows)
+            d = _deviation(delta, k)[0]
+            slope = d[:, 0] - d[:, 1]
+            lo, hi = np.where(mass < 0, z, lo), np.where(mass > 0, z, hi)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                new = np.where(slope > 0, z - mass / slope, z)  # slope 0: flat to round-off
+            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
+            new = np.where((mass == 0) | (slope == 0), z, new)
+            done = np.all(np.abs(new - z) <= 1e-15 * z)
+            z = new
+            if done:
+                break
+        target, start = self._near_start(at_walls, rows, z)
+        assert self._wall_u is not None and delta is not None
+        self._wall_u[rows] = self.u_k[rows][:, None] + self._near_delta(target, rows, delta)
+        return z
+
+    def _moments(self, delta: Array, rows: Index) -> tuple[Array, Array]:
+        r"""(int (phi - K) dz, int (phi - K)^2 dz/(K (1 - K))) of cases ``rows`` from Delta at
+        the walls (rows, 2), in closed form.
+
+        With dz = -d phi/g, g = kappa phi (1 - phi), and the partial fractions
+        1/g = sum_p r_p/(phi - p) over the poles p = 0, 1, c/b (r = 1/c, -1/a, b/(ac)), each
+        integral is sum_p r_p int_{d(1)}^{d(0)} s^n/(s + q_p) ds, q_p = K - p, and
+
+        .. math::  \int_0^d \frac{s\,ds}{s + q} = -\frac{d^2}{q} N_1(d/q), \qquad
+                   \int_0^d \frac{s^2\,ds}{s + q} = \frac{d^3}{q} N_2(d/q)
+
+        (:func:`_log1p_ratios`): at small Pe every term is of the order of the result (the
+        leading terms of the logs cancel analytically, not numerically). The poles 1 and c/b
+        meet as a/b -> 0, and their terms then cancel to about b/a of their size. The second
+        moment comes divided by K (1 - K) (it is S_inf where the mean is K), the factors
+        ordered so that nothing underflows where S_inf is a normal number (K = 1e-300).
+        """
+        a, b, c, k = (x[rows][:, None] for x in (self.a, self.b, self.c, self.k))
+        d, log_k, log_1, _, one_minus = _deviation(delta, k)
+        kap_k = a + b * (1.0 - k)
+        xb = b / kap_k
+        log_b = np.where(d >= 0, -np.log1p(b * d / (a + b * one_minus)), np.log1p(-xb * d))
+        dc = d / c
+        spread = (d / k) * dc / (1.0 - k)
+        mass, var = np.zeros(rows.size), np.zeros(rows.size)
+        # (c r_p/q_p, d/q_p, ln(1 + d/q_p)) for p = 0, 1, c/b
+        for weight, y, log1p_y in (
+            (1.0 / k, d / k, log_k),
+            (c / (a * (1.0 - k)), -d / (1.0 - k), log_1),
+            (-(b / a) * xb, -xb * d, log_b),
+        ):
+            n1, n2 = _log1p_ratios(y, log1p_y)
+            wd = weight * d
+            m = wd * dc * n1
+            v = wd * spread * n2
+            mass += m[:, 1] - m[:, 0]
+            var += v[:, 0] - v[:, 1]
+        return mass, var
+
+    # ------------------------------------------------------------------ the profile
     def logit(self, z: ArrayLike) -> Array:
-        """u(z) for every case (cases, m); an increasing grid of heights common to many cases
-        starts Newton from an RK2 march of du/dz = -kappa along it."""
+        """u(z) for every case (cases, m); an increasing grid of heights common to many
+        offset-form cases starts Newton from an RK2 march of du/dz = -kappa along it."""
         z = np.asarray(z, dtype=float)
-        if z.ndim != 1 or z.size < 3 or self.n < _PREDICTOR_CASES or np.any(np.diff(z) <= 0):
-            return self._logit(z)
-        a, b = self.form.a, self.form.b
+        zz = np.broadcast_to(z, (self.n, z.shape[-1])) if z.ndim == 1 else z
+        u = np.empty(zz.shape)
+        near, far = self._near, self._far
+        if near.size:
+            target, start = self._near_start(zz[near], near, self.z_k[near])
+            u[near] = self.u_k[near][:, None] + self._near_delta(target, near, start)
+        if far.size:
+            u[far] = self._far_profile_logit(z, far)
+        return u
+
+    def _far_profile_logit(self, z: Array, rows: Index) -> Array:
+        zz = z[rows] if z.ndim > 1 else z
+        w = self._offset[rows][:, None] - (zz[None, :] if zz.ndim == 1 else zz)
+        if zz.ndim != 1 or zz.size < 3 or rows.size < _PREDICTOR_CASES or np.any(np.diff(zz) <= 0):
+            return self._far_logit(w, rows)
+        a, b = self.a[rows], self.b[rows]
         c = a + b
-        u = np.empty((self.n, z.size))
-        u[:, 0] = self._logit(z[:1])[:, 0]
-        for i in range(1, z.size):
-            dz = z[i] - z[i - 1]
+        u = np.empty((rows.size, zz.size))
+        u[:, 0] = self._far_logit(w[:, :1], rows)[:, 0]
+        for i in range(1, zz.size):
+            dz = zz[i] - zz[i - 1]
             k1 = -(c - b * expit(u[:, i - 1]))
             k2 = -(c - b * expit(u[:, i - 1] + dz * k1))
             u[:, i] = u[:, i - 1] + 0.5 * dz * (k1 + k2)
-        return self._logit(z, guess=u)
+        return self._far_logit(w, rows, guess=u)
 
     def profile(self, z: ArrayLike) -> Array:
-        return expit(self.logit(z))
+        """phi_s(z) (cases, m); nearly uniform cases as K + (phi - K), so that Pe -> 0 gives
+        phi_s = K exactly."""
+        z = np.asarray(z, dtype=float)
+        u = self.logit(z)
+        phi = expit(u)
+        near = self._near
+        if near.size:
+            k = self.k[near][:, None]
+            phi[near] = k + _deviation(u[near] - self.u_k[near][:, None], k)[0]
+        return phi
 
     def wall_values(self) -> tuple[Array, Array]:
         """(phi(0), phi(1)) of every case."""
         if self._walls is None:
-            self._walls = expit(self._logit(np.array([0.0, 1.0])))
+            self._walls = self.profile(np.array([0.0, 1.0]))
         return self._walls[:, 0], self._walls[:, 1]
+
+    def _wall_deltas(self) -> Array:
+        """u - logit K at the walls (cases, 2)."""
+        if self._wall_u is None:
+            self._wall_u = self.logit(np.array([0.0, 1.0]))
+        return self._wall_u - self.u_k[:, None]
 
     def cell_averages(self, nz: int, n_gauss: int = 8) -> Array:
         nodes, half, w = _cell_nodes(nz, np.zeros(self.n), n_gauss)
@@ -257,17 +521,26 @@ class _ClosedForm:
     @cached_property
     def S_inf(self) -> Array:
         phi0, phi1 = self.wall_values()
-        return steady_segregation(self.k, self.form.mixed_integral(phi0, phi1), self.k)
+        direct = steady_segregation(self.k, self.form.mixed_integral(phi0, phi1), self.k)
+        use = np.flatnonzero(self.mild | (direct < 0.5))
+        if use.size == 0:
+            return direct
+        _, spread = self._moments(self._wall_deltas()[use], use)
+        out = direct.copy()
+        out[use] = np.clip(spread, 0.0, 1.0)
+        return out
 
     @cached_property
     def edges(self) -> tuple[Array, Array, Array]:
         """(z1, z2, delta_m): the extrema of phi'' of largest |phi''| either side of the steepest
         point, the roots in phi of (g^2)'' = 0 (g = kappa phi (1 - phi); b = 0: eq. (z1z2_mix),
         delta_m = 2 ln(2 + sqrt 3)/Pe, eq. (delta_m)), with the wall rule."""
-        a, b = self.form.a, self.form.b
-        n, c = self.n, a + b
-        g = np.zeros((n, 4))  # g(phi) = c phi - (c + b) phi^2 + b phi^3, increasing powers
-        g[:, 1], g[:, 2], g[:, 3] = c, -(c + b), b
+        # g/c = phi - (1 + beta) phi^2 + beta phi^3, beta = b/c in [0, 1): the same roots as g,
+        # with coefficients of order 1 whatever the size of Pe
+        beta = self.b / self.c
+        n = self.n
+        g = np.zeros((n, 4))  # increasing powers
+        g[:, 1], g[:, 2], g[:, 3] = 1.0, -(1.0 + beta), beta
         g2 = np.zeros((n, 7))
         for i in range(4):
             for j in range(4):
@@ -284,15 +557,13 @@ class _ClosedForm:
         # b = 0 (logistic): (g^2)'' is quadratic, roots 1/2 -+ sqrt(3)/6
         logi = small & (np.abs(quartic[:, 2]) > 0)
         real[logi, 0], real[logi, 1] = 0.5 - np.sqrt(3) / 6, 0.5 + np.sqrt(3) / 6
-        # steepest point: root of g' = c - 2 (c + b) phi + 3 b phi^2 in (0, 1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            disc = np.sqrt(4 * (c + b) ** 2 - 12 * b * c)
-            r_q = (2 * (c + b) - disc) / (6 * np.where(b > 0, b, 1.0))
-        phi_c = np.where(b > 1e-14 * c, r_q, 0.5)
+        # steepest point: the root in (0, 1) of g'/c = 1 - 2 (1 + beta) phi + 3 beta phi^2, as
+        # 1/(3 beta) over the other root (no cancellation, and 1/2 at beta = 0)
+        phi_c = 2.0 / (2.0 * (1.0 + beta) + np.sqrt(4 * (1 + beta) ** 2 - 12 * beta))
 
-        def curv(phi: Array) -> Array:  # |phi''| = |g g'|
-            gv = c[:, None] * phi - (c + b)[:, None] * phi**2 + b[:, None] * phi**3
-            gp = c[:, None] - 2 * (c + b)[:, None] * phi + 3 * b[:, None] * phi**2
+        def curv(phi: Array) -> Array:  # |phi''|/c^2 = |g g'|/c^2
+            gv = phi - (1 + beta)[:, None] * phi**2 + beta[:, None] * phi**3
+            gp = 1.0 - 2 * (1 + beta)[:, None] * phi + 3 * beta[:, None] * phi**2
             return np.abs(gv * gp)
 
         cr = np.where(np.isfinite(real), curv(np.nan_to_num(real, nan=0.5)), -np.inf)
@@ -305,8 +576,9 @@ class _ClosedForm:
             score = np.where(ok, cr, -np.inf)
             best = np.argmax(score, axis=1)
             r = np.where(np.isfinite(score[rows, best]), real[rows, best], 0.5)
-            z = self.z0 - self.form.G(np.log(r) - np.log1p(-r))
-            edges.append(edge_or_wall(z, score[rows, best], z_wall, curv(wall[:, None])[:, 0]))
+            edges.append(
+                edge_or_wall(self._height(r), score[rows, best], z_wall, curv(wall[:, None])[:, 0])
+            )
         # a steepest point beyond a wall (phi_c outside [phi1, phi0]: K near 0 or 1) leaves only a
         # wall boundary layer in the domain, and the layer spans it, as in the discrete rule
         # (diagnostics.mixing_layer) and the separable one; edges found beyond a wall (the
@@ -315,6 +587,18 @@ class _ClosedForm:
         z1 = np.where(at_wall, 0.0, np.clip(edges[0], 0.0, 1.0))
         z2 = np.where(at_wall, 1.0, np.clip(edges[1], 0.0, 1.0))
         return z1, z2, z2 - z1
+
+    def _height(self, phi: Array) -> Array:
+        """The height z_hat where each case's profile takes the value phi (one per case)."""
+        u = np.log(phi) - np.log1p(-phi)
+        z = np.empty(self.n)
+        near, far = self._near, self._far
+        if far.size:
+            z[far] = self._offset[far] - self._G(u[far], far)
+        if near.size:
+            g, _ = self._centred_G((u - self.u_k)[near][:, None], near)
+            z[near] = self.z_k[near] - g[:, 0] / self.c[near]
+        return z
 
 
 # ---------------------------------------------------------------------- separable (quadrature)
@@ -387,10 +671,14 @@ class _Separable:
         u = self._u(z if z.ndim > 1 else z[None, :], r)
         return np.where(z >= self.z_lo[r], u, np.nan)
 
+    def _phi(self, z: Array, rows: Index) -> Array:
+        """phi on the flowing part (NaN below z_lo)."""
+        return expit(self.logit(z, rows))
+
     def profile(self, z: ArrayLike, rows: Index) -> Array:
         """phi_s (cases, m); below z_lo the frozen initial cell averages (if given)."""
         z = np.asarray(z, dtype=float)
-        phi = expit(self.logit(z, rows))
+        phi = self._phi(z, rows)
         zz = np.broadcast_to(z, phi.shape)
         for j, i in enumerate(rows):
             base = self.frozen[i]
@@ -547,12 +835,239 @@ class _Separable:
         return z1, z2, z2 - z1
 
 
+# ---------------------------------------------------------------------- separable, nearly uniform
+#: under lithostatic pressure (Pi -> inf at the top) the quadrature in P = Pi(z) stops where the
+#: weight dz/dP = q(z_lo) exp(-c1 (P - P(z_lo))) has fallen by exp(-50)
+_TOP_SPAN = 50.0
+
+
+def _depth_span(depth: DepthFactor, z_lo: Array) -> tuple[Array, Array]:
+    """(P_lo, P_hi): the range of P = Pi(z) that the nearly uniform quadrature covers on the
+    flowing part [z_lo, 1] (to Pi(1), or a span _TOP_SPAN/c1 under a p = 0 top)."""
+    p_lo = np.asarray(depth.Pi(z_lo), dtype=float)
+    bounded = depth.c0 > 0.0
+    with np.errstate(divide="ignore"):
+        top = np.where(bounded, depth.Pi(np.ones_like(p_lo)), p_lo + _TOP_SPAN / depth.c1)
+    return p_lo, np.asarray(top, dtype=float)
+
+
+def _near_uniform(closure: Closure, mass: float, z_lo: float) -> bool:
+    """True when a separable steady state on [z_lo, 1] is solved about its mean
+    (:class:`_NearUniform`): the logit moves by at most ``_MILD_PE`` across the flowing part,
+    which holds both species."""
+    length = 1.0 - z_lo
+    if not 1e-13 * length < mass < length * (1.0 - 1e-13):
+        return False
+    p_lo, p_hi = _depth_span(closure.depth_form(), np.array(z_lo))
+    return bool(closure.kappa_max() * float(p_hi - p_lo) <= _MILD_PE)
+
+
+class _NearUniform(_Separable):
+    r"""Nearly uniform separable steady states (the logit moves by at most ``_MILD_PE`` across
+    the flowing part), of any stackable closure form, solved about the flowing part's mean K_f.
+
+    With Delta = u - logit K_f, P = Pi(z) and the scale s = kappa(K_f), the profile is
+
+    .. math::  \hat G(\Delta) = s \int_0^\Delta \frac{dt}{\kappa(\phi(\mathrm{logit}\,K_f + t))}
+               = s\,(\theta - P),
+
+    with hat G by Gauss-Legendre in t (exact to round-off: the integrand is analytic within
+    Im t < pi of the real axis and |Delta| <= _MILD_PE), so that phi - K_f is exact however
+    small Pe is; theta (P where phi = K_f) is fixed by int (phi - K_f) dz = 0. Both moments are
+    Gauss-Legendre sums in P, where dz = q dP with q = q(z_lo) exp(-c1 (P - P_lo)) smooth (the
+    pressure's q = p/p0 vanishing at a lithostatic top only makes the weight decay).
+    """
+
+    _N_T = 24  # Gauss nodes in t
+    _PANELS, _N_P = 10, 16  # Gauss panels and nodes in P
+
+    def __init__(
+        self,
+        form: PecletForm,
+        depth: DepthFactor,
+        small_fraction: Array,
+        mass: Array,
+        z_lo: Array,
+        frozen: Sequence[Array | None],
+        kappa_max: Array,
+    ) -> None:
+        self.form, self.depth = form, depth
+        self.k, self.mass, self.z_lo = small_fraction, mass, z_lo
+        self.frozen = list(frozen)
+        self.n = self.k.size
+        self._kappa_max = kappa_max
+        self._damped = not form.monotone
+        self.k_f = mass / (1.0 - z_lo)
+        self.u_f = np.log(self.k_f) - np.log1p(-self.k_f)
+        self._scale = np.broadcast_to(np.asarray(form.kappa(self.k_f), dtype=float), (self.n,))
+        self._t, self._wt = np.polynomial.legendre.leggauss(self._N_T)
+        # the quadrature in P (cases, panels * nodes)
+        p_lo, p_hi = _depth_span(depth, z_lo)
+        x, w = np.polynomial.legendre.leggauss(self._N_P)
+        edges = p_lo[:, None] + (p_hi - p_lo)[:, None] * np.linspace(0.0, 1.0, self._PANELS + 1)
+        half = 0.5 * np.diff(edges, axis=1)
+        mid = 0.5 * (edges[:, 1:] + edges[:, :-1])
+        self._pq = (mid[..., None] + half[..., None] * x).reshape(self.n, -1)
+        q_lo = depth.c0 + depth.c1 * (1.0 - z_lo)
+        decay = np.exp(-depth.c1[:, None] * (self._pq - p_lo[:, None]))
+        self._pw = (half[..., None] * w).reshape(self.n, -1) * q_lo[:, None] * decay
+        self.z0 = self._solve_mass()
+        self._delta_q = self._delta(
+            self._target(self._pq, np.arange(self.n)[:, None]), np.arange(self.n)[:, None]
+        )
+
+    # ------------------------------------------------------------------ the centred profile
+    def _G_hat(self, delta: Array, rows: Index) -> tuple[Array, Array]:
+        """(hat G(Delta), d hat G/dDelta = s/kappa) of the cases ``rows`` (broadcast with delta)."""
+        u_f, s = self.u_f[rows], self._scale[rows]
+        form = self.form.take(np.asarray(rows)[..., None])
+        t = delta[..., None] * (0.5 * (1.0 + self._t))
+        inv = 1.0 / form.kappa(expit(u_f[..., None] + t))
+        g = s * (0.5 * delta) * (inv @ self._wt)
+        end = self.form.take(rows).kappa(expit(u_f + delta))
+        return g, s / end
+
+    def _target(self, p: Array, rows: Index) -> Array:
+        return self._scale[rows] * (self.z0[rows] - p)
+
+    def _delta(self, target: Array, rows: Index, guess: Array | None = None) -> Array:
+        """Delta with hat G(Delta) = target (Newton, halving a step that does not reduce the
+        residual for a closure of unknown shape; -inf/+inf where the target is)."""
+        target = np.asarray(target, dtype=float)
+        fin = np.isfinite(target)
+        tgt = np.where(fin, target, 0.0)
+        x = np.where(fin, tgt if guess is None else guess, 0.0)
+        x = np.broadcast_to(x, tgt.shape).copy()
+        g, slope = self._G_hat(x, rows)
+        res = g - tgt
+        for _ in range(60):
+            step = res / slope
+            trial = x - step
+            g, slope_t = self._G_hat(trial, rows)
+            new = g - tgt
+            if self._damped:
+                for _ in range(30):
+                    worse = np.abs(new) > np.abs(res)
+                    if not np.any(worse):
+                        break
+                    step = np.where(worse, 0.5 * step, step)
+                    trial = np.where(worse, x - step, trial)
+                    g, slope_t = self._G_hat(trial, rows)
+                    new = g - tgt
+            x, res, slope = trial, new, slope_t
+            if np.all(np.abs(step) <= 4e-16 * np.abs(x)):
+                break
+        return np.where(fin, x, target)
+
+    def _u(self, z: Array, rows: Index, guess: Array | None = None) -> Array:
+        p = self.depth.take(rows).Pi(z)
+        start = None if guess is None else np.asarray(guess) - self.u_f[rows]
+        return self.u_f[rows] + self._delta(self._target(p, rows), rows, start)
+
+    def _phi(self, z: Array, rows: Index) -> Array:
+        """phi = K_f + (phi - K_f): Pe -> 0 gives phi_s = K_f exactly (NaN below z_lo)."""
+        u = self.logit(z, rows)
+        r = rows[:, None]
+        return self.k_f[r] + _deviation(u - self.u_f[r], self.k_f[r])[0]
+
+    # ------------------------------------------------------------------ the mass condition
+    def _solve_mass(self) -> Array:
+        """theta with int (phi - K_f) dz = 0 (increasing in theta, slope int phi (1 - phi)
+        kappa dz) by Newton safeguarded by bisection on the quadrature's range of P."""
+        rows = np.arange(self.n)[:, None]
+        p, w = self._pq, self._pw
+        lo, hi = p[:, 0].copy(), p[:, -1].copy()
+        theta = np.sum(w * p, axis=1) / np.sum(w, axis=1)  # the linearised balance
+        delta = None
+        k_f = self.k_f[:, None]
+        for _ in range(100):
+            self.z0 = theta
+            delta = self._delta(self._target(p, rows), rows, delta)
+            d, _, _, phi, one_minus = _deviation(delta, k_f)
+            mass = np.sum(w * d, axis=1)
+            slope = np.sum(w * phi * one_minus * self.form.take(rows).kappa(phi), axis=1)
+            lo, hi = np.where(mass < 0, theta, lo), np.where(mass > 0, theta, hi)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                new = np.where(slope > 0, theta - mass / slope, theta)
+            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
+            new = np.where((mass == 0) | (slope == 0), theta, new)
+            done = np.all(np.abs(new - theta) <= 1e-15 * (1.0 + np.abs(theta)))
+            theta = new
+            if done:
+                break
+        return theta
+
+    @cached_property
+    def S_inf(self) -> Array:
+        """Var(phi)/(K(1-K)) over the whole layer: the flowing part's moments about K_f by
+        quadrature (Var = int (phi - K)^2 dz - (mean - K)^2), plus a static base."""
+        k_f, w = self.k_f[:, None], self._pw
+        d = _deviation(self._delta_q, k_f)[0]
+        m1, m2 = np.sum(w * d, axis=1), np.sum(w * d * d, axis=1)
+        # about K: int (phi - K)^2 = m2 + 2 (K_f - K) m1 + L (K_f - K)^2 (zero shift without a base)
+        shift = self.k_f - self.k
+        second = m2 + 2.0 * shift * m1 + (1.0 - self.z_lo) * shift**2
+        first = m1 + (1.0 - self.z_lo) * shift
+        for i in np.flatnonzero(self.z_lo > 0):
+            base = self.frozen[i]
+            if base is not None:
+                part = _length_below(base.size, self.z_lo[i])
+                first[i] += float(np.sum(part * (base - self.k[i])))
+                second[i] += float(np.sum(part * (base - self.k[i]) ** 2))
+        return np.clip((second - first**2) / (self.k * (1.0 - self.k)), 0.0, 1.0)
+
+
 # ---------------------------------------------------------------------- the solver
 _UNIFORM = "uniform: Pe = 0 (R_d = 1), nothing segregates and phi_s = K"
 _NONE = (
     "none: the shear rate vanishes inside the flowing layer, so each flowing part keeps its own "
     "initial mass"
 )
+#: the largest Pe(phi) at p0 that the separable quadrature resolves: its panels (2 kappa_max of
+#: them, at most 200000) must be finer than the interface, about 1/kappa_max thick
+_QUADRATURE_PE_MAX = 1e5
+#: the largest Pe(phi) of any steady state here: products of two such numbers stay finite
+_PE_MAX = 1e150
+#: the largest max/min of Pe(phi) over phi (1 + E (R_d - 1) for eq. (Peclet)): G and the
+#: moments lose about log10 of it in digits, as the poles phi = 1 and c/b of 1/g meet
+_PE_RATIO_MAX = 1e6
+
+
+def _refusal(closure: Closure) -> str | None:
+    """Why no steady state of ``closure`` can be computed (a ``"none: ..."`` reason), or None.
+
+    Pe(phi) at p0 must be finite, and positive for every phi unless it vanishes for all (R_d = 1):
+    inputs whose product or quotient over- or underflows (B = 1e308, A = 1e-308, E = 1e308, ...)
+    leave nothing to solve. It must stay below ``_PE_MAX`` (1e150) and vary over phi by less
+    than ``_PE_RATIO_MAX`` (1e6); the separable quadrature resolves Pe up to
+    ``_QUADRATURE_PE_MAX`` (1e5), the closed form any Pe below 1e150.
+    """
+    with np.errstate(all="ignore"):
+        kap = np.asarray(closure.peclet_form().kappa(np.linspace(0.0, 1.0, 33)), dtype=float)
+        lo, hi = float(np.min(kap)), float(np.max(kap))
+    if not (np.all(np.isfinite(kap)) and (lo > 0.0 or hi == 0.0)):
+        return (
+            f"none: Pe(phi_s) at p0 is not a finite positive number for every phi_s in [0, 1] "
+            f"(it ranges over [{lo:.3g}, {hi:.3g}]): the inputs of Pe over- or underflow"
+        )
+    if hi > _PE_MAX:
+        return (
+            f"none: Pe(phi_s) at p0 reaches {hi:.3g}, beyond {_PE_MAX:g} (the profile is a step "
+            "to within 1e-150 of the layer's height, and products of Pe overflow)"
+        )
+    if hi > _PE_RATIO_MAX * lo:
+        return (
+            f"none: Pe(phi_s) at p0 varies from {lo:.3g} to {hi:.3g} over phi_s, a factor beyond "
+            f"{_PE_RATIO_MAX:g} (for eq. (Peclet) the factor is 1 + E (R_d - 1)): the steady "
+            "profile's antiderivative G would lose its digits"
+        )
+    if not closure.has_closed_form_steady_state and hi > _QUADRATURE_PE_MAX:
+        return (
+            f"none: Pe(phi_s) at p0 up to {hi:.3g} is beyond what the quadrature of the exact "
+            f"steady state resolves ({_QUADRATURE_PE_MAX:g}): its interface, about 1/Pe thick, "
+            "would be thinner than the quadrature's panels"
+        )
+    return None
 
 
 class SteadyStates:
@@ -584,9 +1099,12 @@ class SteadyStates:
         self.small_fraction = np.array([c.params.small_fraction for c in self.closures])
         self.reason: list[str] = [""] * self.n
         closed: list[int] = []
-        groups: dict[object, list[tuple[int, float, float, Array | None]]] = {}
+        groups: dict[tuple[object, bool], list[tuple[int, float, float, Array | None]]] = {}
         for i, c in enumerate(self.closures):
-            if not c.segregates:
+            refusal = _refusal(c)
+            if refusal is not None:
+                self.reason[i] = refusal
+            elif not c.segregates:
                 self.reason[i] = _UNIFORM
             elif not c.has_exact_steady_state:
                 self.reason[i] = _NONE
@@ -594,18 +1112,18 @@ class SteadyStates:
                 self.reason[i] = "closed form: Pe = a + b (1 - phi) at uniform pressure"
                 closed.append(i)
             else:
-                groups.setdefault(c.peclet_form().stack_key, []).append(
-                    (i, *self._flowing_part(c, starts[i]))
-                )
+                part = self._flowing_part(c, starts[i])
+                near = _near_uniform(c, part[0], part[1])
+                groups.setdefault((c.peclet_form().stack_key, near), []).append((i, *part))
         self._closed_rows = np.array(closed, dtype=int)
         self._closed = None
         if closed:
             forms = [self.closures[i].peclet_form() for i in closed]
             self._closed = _ClosedForm(LinearPeclet.stack(forms), self.small_fraction[closed])
         self._groups: list[tuple[Array, _Separable]] = []
-        for members in groups.values():
+        for (_, near), members in groups.items():
             rows = np.array([m[0] for m in members])
-            core = _Separable.of(
+            core = (_NearUniform if near else _Separable).of(
                 [self.closures[i] for i in rows],
                 [m[1] for m in members],
                 [m[2] for m in members],
@@ -614,7 +1132,8 @@ class SteadyStates:
             self._groups.append((rows, core))
             for i, z_lo in zip(rows, core.z_lo, strict=True):
                 above = f" on the flowing part above z_hat = {z_lo:.4g}" if z_lo > 0 else ""
-                self.reason[i] = "separable: G(phi) = z0 - Pi(z_hat), by quadrature" + above
+                how = " about phi_s = K (nearly uniform)" if near else ""
+                self.reason[i] = "separable: G(phi) = z0 - Pi(z_hat), by quadrature" + how + above
 
     def _flowing_part(
         self, closure: Closure, phi0: ArrayLike | None
@@ -701,7 +1220,7 @@ class SteadyStates:
             j = int(np.flatnonzero(self._closed_rows == i)[0])
             c = self._closed
             return ExactSteadyState(
-                float(c.form.a[j]), float(c.form.b[j]), float(c.k[j]), float(c.z0[j])
+                float(c.form.a[j]), float(c.form.b[j]), float(c.k[j]), float(c.z_k[j])
             )
         for rows, core in self._groups:
             if i in rows:
@@ -723,14 +1242,23 @@ class ExactSteadyState:
         Pe at phi = 1 and the increase of Pe from phi = 1 to phi = 0.
     small_fraction
         K.
-    z0
-        Offset with z_hat = z0 - G(phi) (solved from the mass condition).
+    z_k
+        The height z_hat where phi_s = K, in (0, 1) (solved from the mass condition), so that
+        z_hat = z_k - [G(u) - G(logit K)]: well conditioned for every Pe, unlike the offset
+        :attr:`z0`.
     """
 
     a: float
     b: float
     small_fraction: float
-    z0: float
+    z_k: float
+
+    @property
+    def z0(self) -> float:
+        """Offset with z_hat = z0 - G(u), z0 = z_k + G(logit K). It grows like ln(Pe)/Pe as
+        Pe -> 0, where z0 - G(u) loses every digit of z_hat: the solver holds z_k instead."""
+        k = self.small_fraction
+        return self.z_k + float(self.G(np.array(math.log(k) - math.log1p(-k))))
 
     @cached_property
     def _form(self) -> LinearPeclet:
@@ -741,7 +1269,7 @@ class ExactSteadyState:
         return _ClosedForm(
             LinearPeclet(np.array([self.a]), np.array([self.b])),
             np.array([self.small_fraction]),
-            np.array([self.z0]),
+            np.array([self.z_k]),
         )
 
     @property
@@ -763,7 +1291,8 @@ class ExactSteadyState:
 
     def profile(self, z_hat: ArrayLike) -> Array:
         """phi_s(z_hat) at steady state."""
-        return expit(self.logit(z_hat))
+        z = np.asarray(z_hat, dtype=float)
+        return self._core.profile(z.ravel())[0].reshape(z.shape)
 
     def wall_values(self) -> tuple[float, float]:
         """(phi at z_hat = 0, phi at z_hat = 1)."""
@@ -777,7 +1306,8 @@ class ExactSteadyState:
     # ------------------------------------------------------------------ diagnostics
     @property
     def S_inf(self) -> float:
-        """Exact steady degree of segregation S = Var(phi)/(K(1-K)) (:func:`steady_segregation`)."""
+        """Exact steady degree of segregation S = Var(phi)/(K(1-K)) (eq. (SPe) for b = 0, K = 1/2),
+        from the closed-form variance where S_inf < 1/2, else :func:`steady_segregation`."""
         return float(self._core.S_inf[0])
 
     def mixing_layer(self) -> tuple[float, float, float]:
@@ -806,7 +1336,8 @@ class SeparableSteadyState:
         self, closure: Closure, mass: float, z_lo: float = 0.0, frozen: Array | None = None
     ) -> None:
         base = None if frozen is None else np.asarray(frozen, dtype=float)
-        self._bind(_Separable.of([closure], [mass], [z_lo], [base]), 0, closure)
+        core = _NearUniform if _near_uniform(closure, mass, z_lo) else _Separable
+        self._bind(core.of([closure], [mass], [z_lo], [base]), 0, closure)
 
     @classmethod
     def _view(cls, core: _Separable, row: int, closure: Closure) -> SeparableSteadyState:

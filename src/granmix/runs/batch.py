@@ -264,17 +264,45 @@ def _profile_times(t_profile: ArrayLike) -> Array:
 
 
 # ---------------------------------------------------------------------- exact steady states
+def _case_list(params: object) -> list[Parameters]:
+    """``params`` as a list of :class:`~granmix.params.Parameters`, or one ParameterError."""
+    from collections.abc import Iterable, Mapping
+
+    want = "params must be a sequence of granmix.Parameters (one per case)"
+    if isinstance(params, (Parameters, str, bytes, Mapping)) or not isinstance(params, Iterable):
+        hint = "; for one case pass [params]" if isinstance(params, Parameters) else ""
+        raise ParameterError(f"{want}, got a {type(params).__name__}{hint}")
+    cases = list(params)
+    for i, p in enumerate(cases):
+        if not isinstance(p, Parameters):
+            raise ParameterError(
+                f"{want}: case {i} is a {type(p).__name__} ({p!r:.80}); build it with "
+                "granmix.Parameters(...) or Parameters.from_mapping(...)"
+            )
+    return cases
+
+
+def _pe_inputs(p: Parameters) -> str:
+    """The inputs of Pe(phi_s) of a case, for an error message."""
+    names = ("closure", "size_ratio", "A", "B", "E", "C_s", "d_large", "p0", "mu_w", "mu1")
+    return ", ".join(f"{n}={getattr(p, n)!r}" for n in names)
+
+
 def steady_batch(params: Sequence[Parameters], nz: int = 250, profiles: bool = True) -> xr.Dataset:
     """Exact steady states of many parameter sets, without time stepping.
 
     Returns ``Pe``, ``S_inf`` (exact), ``delta_m`` (exact curvature edges, wall rule) and the
     profile ``phi_s(case, z_hat)`` at the cell centres of an nz grid. R_d = 1 gives the uniform
-    profile, S_inf = 0, delta_m = 1. All cases are solved together by
-    :class:`~granmix.exact.steady.SteadyStates`: the a + b (1 - phi) closures at uniform pressure
-    in closed form, the others (depth-dependent pressure, ``schlick2015``) by quadrature, in
-    groups. A static base (``shear=mu_i``) is refused: its steady state depends on the initial
-    state (use :func:`simulate_batch`). ``profiles=False`` leaves out ``phi_s`` (the profiles of
-    10^5 cases are 200 MB at nz = 250 and most of the cost).
+    profile, S_inf = 0, delta_m = 1, and Pe -> 0 tends to it (S_inf ~ Pe^2/48, eq. (SPe)).
+    All cases are solved together by :class:`~granmix.exact.steady.SteadyStates`: the
+    a + b (1 - phi) closures at uniform pressure in closed form, the others (depth-dependent
+    pressure, ``schlick2015``) by quadrature, in groups. A static base (``shear=mu_i``) is
+    refused: its steady state depends on the initial state (use :func:`simulate_batch`). So is a
+    case whose steady state cannot be computed (see
+    :attr:`~granmix.exact.steady.SteadyStates.reason`): Pe(phi_s) not finite (inputs that over-
+    or underflow, e.g. B = 1e308 or A = 1e-308), above 1e150, varying over phi_s by more than a
+    factor 1e6, or, for the quadrature, above 1e5. ``profiles=False`` leaves out ``phi_s`` (the
+    profiles of 10^5 cases are 200 MB at nz = 250 and most of the cost).
 
     Parameters
     ----------
@@ -292,7 +320,8 @@ def steady_batch(params: Sequence[Parameters], nz: int = 250, profiles: bool = T
     """
     from ..closures import make_closure
 
-    params = list(params)
+    params = _case_list(params)
+    zc = Grid(nz).centres
     closures = [make_closure(p) for p in params]
     for i, c in enumerate(closures):
         if c.shear_profile.has_static_base:
@@ -301,7 +330,12 @@ def steady_batch(params: Sequence[Parameters], nz: int = 250, profiles: bool = T
                 "depends on the initial state; use simulate_batch"
             )
     states = SteadyStates(closures)
-    zc = Grid(nz).centres
+    for i, why in enumerate(states.reason):
+        if why.startswith("none"):
+            raise ParameterError(
+                f"case {i}: no exact steady state: {why.removeprefix('none: ')} "
+                f"({_pe_inputs(params[i])})"
+            )
     pe = np.array([c.Pe for c in closures])
     profile = states.profile(zc) if profiles else None
     return _steady_dataset(params, pe, states.S_inf, states.mixing_layer()[2], profile, zc)

@@ -276,7 +276,7 @@ class _ClosedForm:
         self.mild = self.c <= _MILD_PE
         self._near, self._far = np.flatnonzero(self.mild), np.flatnonzero(~self.mild)
         self._walls: Array | None = None  # phi at z_hat = 0, 1 (cases, 2)
-        self._wall_u: Array | None = None  # u there
+        self._wall_delta: Array | None = None  # u - logit K there
         self.z_k = self._solve_mass() if z_k is None else np.asarray(z_k, dtype=float)
         #: offsets of the offset-form cases, z_hat = o - G(u) (NaN for the nearly uniform ones)
         self._offset = np.full(self.n, np.nan)
@@ -312,13 +312,14 @@ class _ClosedForm:
 
     def _near_delta(self, target: Array, rows: Index, guess: Array) -> Array:
         """Delta with G_hat(Delta) = target (rows, m): Newton (G_hat is convex and increasing
-        with G_hat' in [1, c/a], so it converges from any start), to a relative step of 4e-16."""
+        with G_hat' in [1, c/a], so it converges from any start), to a relative step of 2e-15
+        (quadratic convergence: the step after it is at round-off)."""
         x = np.asarray(guess, dtype=float)
         for _ in range(60):
             g, slope = self._centred_G(x, rows)
             step = (g - target) / slope
             x = x - step
-            if np.all(np.abs(step) <= 4e-16 * np.abs(x)):
+            if np.all(np.abs(step) <= 2e-15 * np.abs(x)):
                 break
         return x
 
@@ -331,12 +332,12 @@ class _ClosedForm:
     # ------------------------------------------------------------------ the mass condition
     def _solve_mass(self) -> Array:
         z_k = np.full(self.n, 0.5)
-        self._wall_u = np.zeros((self.n, 2))
+        self._wall_delta = np.zeros((self.n, 2))
         if self._far.size:
             z_k[self._far] = self._solve_offset(self._far)
         if self._near.size:
             z_k[self._near] = self._solve_centred(self._near)
-        self._walls = expit(self._wall_u)
+        self._walls = self._phi(self._wall_delta)
         return z_k
 
     def _solve_offset(self, rows: Index) -> Array:
@@ -363,32 +364,42 @@ class _ClosedForm:
             err = np.where(low, (log_b - log_rest) / a - k, (1.0 - k) - (log_phi - log_b) / c)
             lo, hi = np.where(err < 0, o, lo), np.where(err > 0, o, hi)
             new = o - err / np.maximum(gap, 1e-300)
-            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
-            done = np.all(np.abs(new - o) <= 1e-15 * (1 + np.abs(o)))
+            new = np.where((new < lo) | (new > hi), 0.5 * (lo + hi), new)
+            # stop at the mass to round-off relative to K (or 1 - K), or o to its last bits
+            held = np.abs(err) <= 1e-15 * np.minimum(k, 1.0 - k)
+            new = np.where(held, o, new)
+            done = np.all(held | (np.abs(new - o) <= 4e-16 * np.abs(o)))
             o = new
             if done:
                 break
         z_k = o - g_k
         # the walls of the state held by z_k (its offset is recomputed from it)
         o = z_k + g_k
-        assert self._wall_u is not None
-        self._wall_u[rows] = self._far_logit(o[:, None] - walls, rows, u)
+        assert self._wall_delta is not None
+        u = self._far_logit(o[:, None] - walls, rows, u)
+        self._wall_delta[rows] = u - self.u_k[rows][:, None]
         return z_k
 
     def _wall_log_ratios(self, u: Array, rows: Index) -> tuple[Array, Array, Array, Array]:
         """(ln(phi0/phi1), ln((1-phi0)/(1-phi1)), ln((c-b phi0)/(c-b phi1)), phi0 - phi1) from
-        u at the walls (rows, 2): the ratios of logs as differences of ln phi = -log1p(e^-u)
-        (exact to relative round-off for phi near 1 and near 0), the gap phi0 - phi1 from
-        whichever of phi and 1 - phi is the smaller."""
-        log_phi = -np.logaddexp(0.0, -u)  # ln phi
-        log_rest = -np.logaddexp(0.0, u)  # ln(1 - phi)
-        phi, rest = expit(u), expit(-u)
-        gap = np.where(phi[:, 1] >= 0.5, rest[:, 1] - rest[:, 0], phi[:, 0] - phi[:, 1])
-        a, b = self.a[rows], self.b[rows]
-        x = -b * gap / (a + b * rest[:, 1])  # (c - b phi0)/(c - b phi1) = 1 + x
-        ratio = (a + b * rest[:, 0]) / (a + b * rest[:, 1])
-        log_b = np.where(x >= -0.5, np.log1p(x), np.log(ratio))
-        return log_phi[:, 0] - log_phi[:, 1], log_rest[:, 0] - log_rest[:, 1], log_b, gap
+        u at the walls (rows, 2) (:meth:`_log_ratios`)."""
+        return self._log_ratios(u[:, 0], u[:, 1], self.a[rows], self.b[rows])
+
+    @staticmethod
+    def _log_ratios(u0: Array, u1: Array, a: Array, b: Array) -> tuple[Array, Array, Array, Array]:
+        """(ln(phi0/phi1), ln((1-phi0)/(1-phi1)), ln((c-b phi0)/(c-b phi1)), phi0 - phi1) of
+        the profile's values phi0 = expit(u0) > phi1 = expit(u1) at two heights: differences of
+        ln phi = -log1p(e^-u) (exact to relative round-off for phi near 1 and near 0), the gap
+        from whichever of phi and 1 - phi is the smaller."""
+        log_phi0, log_phi1 = -np.logaddexp(0.0, -u0), -np.logaddexp(0.0, -u1)
+        log_rest0, log_rest1 = -np.logaddexp(0.0, u0), -np.logaddexp(0.0, u1)
+        phi0, phi1, rest0, rest1 = expit(u0), expit(u1), expit(-u0), expit(-u1)
+        gap = np.where(phi1 >= 0.5, rest1 - rest0, phi0 - phi1)
+        x = -b * gap / (a + b * rest1)  # (c - b phi0)/(c - b phi1) = 1 + x
+        ratio = (a + b * rest0) / (a + b * rest1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log_b = np.where(x >= -0.5, np.log1p(x), np.log(ratio))
+        return log_phi0 - log_phi1, log_rest0 - log_rest1, log_b, gap
 
     def _solve_centred(self, rows: Index) -> Array:
         """z_k of nearly uniform cases: int (phi - K) dz = 0 (:meth:`_moments`, increasing in
@@ -408,15 +419,15 @@ class _ClosedForm:
             lo, hi = np.where(mass < 0, z, lo), np.where(mass > 0, z, hi)
             with np.errstate(divide="ignore", invalid="ignore"):
                 new = np.where(slope > 0, z - mass / slope, z)  # slope 0: flat to round-off
-            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
+            new = np.where((new < lo) | (new > hi), 0.5 * (lo + hi), new)
             new = np.where((mass == 0) | (slope == 0), z, new)
             done = np.all(np.abs(new - z) <= 1e-15 * z)
             z = new
             if done:
                 break
         target, start = self._near_start(at_walls, rows, z)
-        assert self._wall_u is not None and delta is not None
-        self._wall_u[rows] = self.u_k[rows][:, None] + self._near_delta(target, rows, delta)
+        assert self._wall_delta is not None and delta is not None
+        self._wall_delta[rows] = self._near_delta(target, rows, delta)
         return z
 
     def _moments(self, delta: Array, rows: Index) -> tuple[Array, Array]:
@@ -459,19 +470,25 @@ class _ClosedForm:
         return mass, var
 
     # ------------------------------------------------------------------ the profile
-    def logit(self, z: ArrayLike) -> Array:
-        """u(z) for every case (cases, m); an increasing grid of heights common to many
-        offset-form cases starts Newton from an RK2 march of du/dz = -kappa along it."""
+    def _delta(self, z: ArrayLike) -> Array:
+        """u(z) - logit K for every case (cases, m): the nearly uniform cases solved for it
+        directly (never through u, whose rounding would swamp it as Pe -> 0); an increasing grid
+        of heights common to many offset-form cases starts Newton from an RK2 march of
+        du/dz = -kappa along it."""
         z = np.asarray(z, dtype=float)
         zz = np.broadcast_to(z, (self.n, z.shape[-1])) if z.ndim == 1 else z
-        u = np.empty(zz.shape)
+        delta = np.empty(zz.shape)
         near, far = self._near, self._far
         if near.size:
             target, start = self._near_start(zz[near], near, self.z_k[near])
-            u[near] = self.u_k[near][:, None] + self._near_delta(target, near, start)
+            delta[near] = self._near_delta(target, near, start)
         if far.size:
-            u[far] = self._far_profile_logit(z, far)
-        return u
+            delta[far] = self._far_profile_logit(z, far) - self.u_k[far][:, None]
+        return delta
+
+    def logit(self, z: ArrayLike) -> Array:
+        """u(z) for every case (cases, m)."""
+        return self.u_k[:, None] + self._delta(z)
 
     def _far_profile_logit(self, z: Array, rows: Index) -> Array:
         zz = z[rows] if z.ndim > 1 else z
@@ -489,34 +506,61 @@ class _ClosedForm:
             u[:, i] = u[:, i - 1] + 0.5 * dz * (k1 + k2)
         return self._far_logit(w, rows, guess=u)
 
-    def profile(self, z: ArrayLike) -> Array:
-        """phi_s(z) (cases, m); nearly uniform cases as K + (phi - K), so that Pe -> 0 gives
-        phi_s = K exactly."""
-        z = np.asarray(z, dtype=float)
-        u = self.logit(z)
-        phi = expit(u)
-        near = self._near
+    def _phi(self, delta: Array) -> Array:
+        """phi from u - logit K (cases, m): K + (phi - K) for the nearly uniform cases, so that
+        Pe -> 0 gives phi_s = K exactly."""
+        phi = np.empty(delta.shape)
+        near, far = self._near, self._far
+        if far.size:
+            phi[far] = expit(self.u_k[far][:, None] + delta[far])
         if near.size:
             k = self.k[near][:, None]
-            phi[near] = k + _deviation(u[near] - self.u_k[near][:, None], k)[0]
+            phi[near] = k + _deviation(delta[near], k)[0]
         return phi
+
+    def profile(self, z: ArrayLike) -> Array:
+        """phi_s(z) (cases, m)."""
+        return self._phi(self._delta(z))
 
     def wall_values(self) -> tuple[Array, Array]:
         """(phi(0), phi(1)) of every case."""
         if self._walls is None:
-            self._walls = self.profile(np.array([0.0, 1.0]))
+            self._walls = self._phi(self._wall_deltas())
         return self._walls[:, 0], self._walls[:, 1]
 
     def _wall_deltas(self) -> Array:
         """u - logit K at the walls (cases, 2)."""
-        if self._wall_u is None:
-            self._wall_u = self.logit(np.array([0.0, 1.0]))
-        return self._wall_u - self.u_k[:, None]
+        if self._wall_delta is None:
+            self._wall_delta = self._delta(np.array([0.0, 1.0]))
+        return self._wall_delta
 
     def cell_averages(self, nz: int, n_gauss: int = 8) -> Array:
-        nodes, half, w = _cell_nodes(nz, np.zeros(self.n), n_gauss)
-        prof = self.profile(nodes[0]).reshape(self.n, nz, n_gauss)
-        return half * (prof @ w) * nz
+        """Exact cell averages on an nz grid (cases, nz): the offset-form cases in closed form,
+        nz times int phi dz = (1/a) [ln((c - b phi)/(1 - phi))] between the cell's faces where
+        phi <= 1/2 there, 1 - nz (1/c) [ln(phi/(c - b phi))] above (both from log ratios of
+        the faces' values, so that a cell of any width and a profile of any steepness keep
+        the mass to round-off); the nearly uniform ones (smooth) by ``n_gauss``-point
+        Gauss-Legendre in each cell."""
+        out = np.empty((self.n, nz))
+        near, far = self._near, self._far
+        if near.size:
+            nodes, half, w = _cell_nodes(nz, np.zeros(near.size), n_gauss)
+            delta = np.empty((self.n, nodes.shape[1]))
+            target, start = self._near_start(
+                np.broadcast_to(nodes[0], (near.size, nodes.shape[1])), near, self.z_k[near]
+            )
+            delta[near] = self._near_delta(target, near, start)
+            prof = self._phi(delta)[near].reshape(near.size, nz, n_gauss)
+            out[near] = half * (prof @ w) * nz
+        if far.size:
+            u = self._far_profile_logit(np.linspace(0.0, 1.0, nz + 1), far)
+            a, b = self.a[far][:, None], self.b[far][:, None]
+            log_phi, log_rest, log_b, _ = self._log_ratios(u[:, :-1], u[:, 1:], a, b)
+            low = expit(u[:, :-1]) <= 0.5
+            mass = (log_b - log_rest) / a
+            rest = (log_phi - log_b) / (a + b)
+            out[far] = np.where(low, nz * mass, 1.0 - nz * rest)
+        return out
 
     @cached_property
     def S_inf(self) -> Array:
@@ -602,6 +646,34 @@ class _ClosedForm:
 
 
 # ---------------------------------------------------------------------- separable (quadrature)
+#: under lithostatic pressure (Pi -> inf at the top) a quadrature in P = Pi(z) stops where the
+#: weight dz/dP = q exp(-c1 (P - P_start)) has fallen by exp(-50)
+_TOP_SPAN = 50.0
+
+
+def _depth_quadrature(
+    z_lo: float, n_panels: int, c0: float, c1: float, kappa_max: float
+) -> tuple[Array, Array]:
+    """Nodes P = Pi(z) and weights (in z) of composite Gauss-Legendre on [z_lo, 1] for
+    pi = 1/q, q = c0 + c1 (1 - z): ``n_panels`` equal panels in z; under a p = 0 top (c0 = 0)
+    the last of them is done in P instead, where dz = q dP with q = q(z_s) exp(-c1 (P - P_s))
+    (the profile phi ~ (1 - z)^(kappa(0)/c1) is singular at the top in z, smooth in P), on
+    panels of width <= min(5, 2 c1/kappa_max)/c1 up to P_s + _TOP_SPAN/c1."""
+    q0 = c0 + c1
+    if c0 > 0.0 or c1 == 0.0:
+        z, w = _gauss_panels(z_lo, 1.0, n_panels)
+        p = z if c1 == 0.0 else (math.log(q0) - np.log(c0 + c1 * (1.0 - z))) / c1
+        return p, w
+    top = 1.0 - (1.0 - z_lo) / n_panels
+    z, w = _gauss_panels(z_lo, top, n_panels - 1) if n_panels > 1 else (np.empty(0),) * 2
+    p_s = (math.log(q0) - math.log(c1 * (1.0 - top))) / c1
+    n_top = int(min(max(10.0, math.ceil(_TOP_SPAN * max(1.0, kappa_max / c1) / 5.0)), 20_000))
+    p_top, w_top = _gauss_panels(p_s, p_s + _TOP_SPAN / c1, n_top)
+    w_top = w_top * c1 * (1.0 - top) * np.exp(-c1 * (p_top - p_s))
+    p = (math.log(q0) - np.log(c1 * (1.0 - z))) / c1
+    return np.concatenate([p, p_top]), np.concatenate([w, w_top])
+
+
 class _Separable:
     """Exact steady states for Pe = kappa(phi) pi(z)^m on flowing intervals [z_lo, 1], many
     cases of one stackable closure form (first axis = cases), on ragged quadrature and edge
@@ -624,12 +696,21 @@ class _Separable:
         self._kappa_max = kappa_max
         self._damped = not form.monotone
         n_panels = np.minimum(np.maximum(400, 2.0 * kappa_max), 200_000).astype(int)
-        nodes = [_gauss_panels(float(z), 1.0, int(p)) for z, p in zip(z_lo, n_panels, strict=True)]
-        self._zq = np.concatenate([q for q, _ in nodes])
-        self._wq = np.concatenate([w for _, w in nodes])
+        nodes = [
+            _depth_quadrature(float(z), int(p), float(c0), float(c1), float(k))
+            for z, p, c0, c1, k in zip(
+                z_lo,
+                n_panels,
+                np.broadcast_to(depth.c0, z_lo.shape),
+                np.broadcast_to(depth.c1, z_lo.shape),
+                kappa_max,
+                strict=True,
+            )
+        ]
+        self._pi_q = np.concatenate([q for q, _ in nodes])  # P = Pi(z) at the nodes
+        self._wq = np.concatenate([w for _, w in nodes])  # their weights in z
         self._rq = np.repeat(np.arange(self.n), [q.size for q, _ in nodes])
         self._form_q = form.take(self._rq)
-        self._pi_q = depth.take(self._rq).Pi(self._zq)
         self._u_q: Array | None = None
         self.z0 = self._solve_mass()
         self._phi_q = expit(self._invert(self._form_q, self.z0[self._rq] - self._pi_q, self._u_q))
@@ -736,10 +817,40 @@ class _Separable:
         return z
 
     # ------------------------------------------------------------------ diagnostics
+    def _phi_p(self, p: Array, rows: Index) -> Array:
+        """phi on the flowing part at P = Pi(z) values (rows, m)."""
+        w = self.z0[rows][:, None] - p
+        return expit(self._invert(self.form.take(rows[:, None]), w))
+
     def cell_averages(self, nz: int, rows: Index, n_gauss: int = 8) -> Array:
-        """Exact cell averages on an nz grid (the finite-volume solution's unknowns)."""
-        nodes, half, w = _cell_nodes(nz, self.z_lo[rows], n_gauss)
-        flowing = half * (self.profile(nodes, rows).reshape(rows.size, nz, n_gauss) @ w)
+        """Exact cell averages on an nz grid (the finite-volume solution's unknowns):
+        ``n_gauss``-point Gauss-Legendre in P = Pi(z) on each cell's flowing part, dz = q dP
+        with q = q(z_i) exp(-c1 (P - P_i)) (z itself at uniform pressure), so that the top cell
+        under a p = 0 top (where phi ~ (1 - z)^(kappa(0)/c1) is singular in z) is as exact
+        as the others (it ends _TOP_SPAN/c1 above its bottom, where its weight is e^-50)."""
+        x, w = np.polynomial.legendre.leggauss(n_gauss)
+        c0 = np.broadcast_to(self.depth.c0, self.k.shape)[rows][:, None]
+        c1 = np.broadcast_to(self.depth.c1, self.k.shape)[rows][:, None]
+        faces = np.maximum(np.arange(nz + 1) / nz, self.z_lo[rows][:, None])
+        q = c0 + c1 * (1.0 - faces)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = np.where(c1 == 0.0, faces, (np.log(c0 + c1) - np.log(q)) / c1)
+            lo = p[:, :-1]
+            hi = np.where(np.isfinite(p[:, 1:]), p[:, 1:], lo + _TOP_SPAN / c1)
+        half = 0.5 * (hi - lo)
+        nodes = (lo + half)[..., None] + half[..., None] * x
+        weight = (
+            half[..., None] * w * q[:, :-1, None] * np.exp(-c1[..., None] * (nodes - lo[..., None]))
+        )
+        phi = self._phi_p(nodes.reshape(rows.size, -1), rows).reshape(nodes.shape)
+        flowing = np.sum(weight * phi, axis=-1)
+        for t in np.flatnonzero(c0[:, 0] == 0.0):  # the top cell under a p = 0 top: panels
+            k1 = float(c1[t, 0])
+            ratio = max(1.0, float(self._kappa_max[rows[t]]) / k1)
+            n_top = int(min(max(10.0, math.ceil(25.0 * ratio)), 20_000))
+            pt, wt = _gauss_panels(float(lo[t, -1]), float(hi[t, -1]), n_top, n_gauss)
+            wt = wt * q[t, -2] * np.exp(-k1 * (pt - lo[t, -1]))
+            flowing[t, -1] = float(np.sum(wt * self._phi_p(pt[None, :], rows[t : t + 1])[0]))
         for j, i in enumerate(rows):
             if self.z_lo[i] > 0:
                 base = self.frozen[i] if self.frozen[i] is not None else np.full(nz, np.nan)
@@ -836,11 +947,6 @@ class _Separable:
 
 
 # ---------------------------------------------------------------------- separable, nearly uniform
-#: under lithostatic pressure (Pi -> inf at the top) the quadrature in P = Pi(z) stops where the
-#: weight dz/dP = q(z_lo) exp(-c1 (P - P(z_lo))) has fallen by exp(-50)
-_TOP_SPAN = 50.0
-
-
 def _depth_span(depth: DepthFactor, z_lo: Array) -> tuple[Array, Array]:
     """(P_lo, P_hi): the range of P = Pi(z) that the nearly uniform quadrature covers on the
     flowing part [z_lo, 1] (to Pi(1), or a span _TOP_SPAN/c1 under a p = 0 top)."""
@@ -955,20 +1061,31 @@ class _NearUniform(_Separable):
                     g, slope_t = self._G_hat(trial, rows)
                     new = g - tgt
             x, res, slope = trial, new, slope_t
-            if np.all(np.abs(step) <= 4e-16 * np.abs(x)):
+            if np.all(np.abs(step) <= 2e-15 * np.abs(x)):
                 break
         return np.where(fin, x, target)
 
     def _u(self, z: Array, rows: Index, guess: Array | None = None) -> Array:
-        p = self.depth.take(rows).Pi(z)
         start = None if guess is None else np.asarray(guess) - self.u_f[rows]
-        return self.u_f[rows] + self._delta(self._target(p, rows), rows, start)
+        return self.u_f[rows] + self._delta_at(z, rows, start)
+
+    def _delta_at(self, z: Array, rows: Index, guess: Array | None = None) -> Array:
+        """u - logit K_f at heights z of the cases ``rows`` (broadcast together)."""
+        return self._delta(self._target(self.depth.take(rows).Pi(z), rows), rows, guess)
+
+    def _phi_p(self, p: Array, rows: Index) -> Array:
+        r = rows[:, None]
+        delta = self._delta(self._target(p, r), r)
+        return self.k_f[r] + _deviation(delta, self.k_f[r])[0]
 
     def _phi(self, z: Array, rows: Index) -> Array:
-        """phi = K_f + (phi - K_f): Pe -> 0 gives phi_s = K_f exactly (NaN below z_lo)."""
-        u = self.logit(z, rows)
+        """phi = K_f + (phi - K_f), from u - logit K_f solved for directly (so that Pe -> 0
+        gives phi_s = K_f exactly); NaN below z_lo."""
         r = rows[:, None]
-        return self.k_f[r] + _deviation(u - self.u_f[r], self.k_f[r])[0]
+        zz = z if z.ndim > 1 else z[None, :]
+        delta = self._delta_at(zz, r)
+        phi = self.k_f[r] + _deviation(delta, self.k_f[r])[0]
+        return np.where(zz >= self.z_lo[r], phi, np.nan)
 
     # ------------------------------------------------------------------ the mass condition
     def _solve_mass(self) -> Array:
@@ -989,7 +1106,7 @@ class _NearUniform(_Separable):
             lo, hi = np.where(mass < 0, theta, lo), np.where(mass > 0, theta, hi)
             with np.errstate(divide="ignore", invalid="ignore"):
                 new = np.where(slope > 0, theta - mass / slope, theta)
-            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
+            new = np.where((new < lo) | (new > hi), 0.5 * (lo + hi), new)
             new = np.where((mass == 0) | (slope == 0), theta, new)
             done = np.all(np.abs(new - theta) <= 1e-15 * (1.0 + np.abs(theta)))
             theta = new

@@ -17,6 +17,7 @@ from granmix.closures import CLOSURE_REGISTRY
 from granmix.model import required_nz
 from granmix.runs.batch import simulate_batch, steady_batch
 from granmix.solvers.extrap import integrate_batch, jacobian_compiled, rhs_compiled
+from granmix.theory import PE_CRITICAL
 
 SPREAD = [
     (ic, r, k)
@@ -152,6 +153,58 @@ def test_steady_batch_covers_every_pressure_and_closure():
 def test_steady_batch_refuses_a_static_base():
     with pytest.raises(ParameterError, match="static base"):
         steady_batch([Parameters(pressure="overburden", shear="mu_i")])
+
+
+@pytest.mark.parametrize(
+    "params",
+    [Parameters(), {"size_ratio": 2}, [{"size_ratio": 2}], [Parameters(), "x"], 3.0, None],
+    ids=["one-Parameters", "dict", "list-of-dicts", "list-with-str", "float", "None"],
+)
+def test_steady_batch_wants_a_sequence_of_parameters(params):
+    with pytest.raises(ParameterError, match="sequence of granmix.Parameters"):
+        steady_batch(params)
+
+
+UNCOMPUTABLE = [
+    Parameters(E=1e308),  # b = inf: Pe(1) = a + inf * 0
+    Parameters(B=1e308),
+    Parameters(A=1e-308),
+    Parameters(B=1e300),  # finite, beyond 1e150
+    Parameters(E=1e10),  # Pe(0)/Pe(1) = 1 + E (R_d - 1) beyond 1e6
+    Parameters(closure="schlick2015", C_s=1e308),  # was > 100 s at full CPU
+    Parameters(closure="schlick2015", C_s=1e10),  # was 13 s, S_inf = 1
+    Parameters(closure="schlick2015", C_s=1e3),  # Pe 8e6: beyond the quadrature (1e5)
+]
+
+
+@pytest.mark.parametrize("bad", UNCOMPUTABLE)
+def test_steady_batch_refuses_a_steady_state_it_cannot_compute(bad):
+    import warnings
+
+    from granmix.exact.steady import SteadyStates
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no RuntimeWarning flood on the way (it was 20000)
+        with pytest.raises(ParameterError, match=r"case 1: no exact steady state: .*size_ratio="):
+            steady_batch([Parameters(), bad], nz=50)
+        states = SteadyStates([make_closure(bad), make_closure(Parameters())])
+    assert states.reason[0].startswith("none: Pe(phi_s)") and states[0] is None
+    assert np.isnan(states.S_inf[0]) and np.isnan(states.mixing_layer()[2][0])
+    assert states.S_inf[1] == exact_steady_state(make_closure(Parameters())).S_inf
+
+
+def test_steady_batch_gives_a_huge_but_finite_peclet_number_in_closed_form():
+    # Pe = 4e11 is far beyond any grid (simulate refuses it) but its steady state is the step
+    # of eq. (phisan) to within 1e-11: eq. (SPe) is 1 - 4/Pe there
+    base = Parameters(closure="constant")
+    pe0 = make_closure(base).Pe
+    ds = steady_batch([base.replace(B=base.B * 1e10 / pe0 * 40)], nz=50)
+    pe = float(ds["Pe"][0])
+    assert float(ds["S_inf"][0]) == pytest.approx(1 - 4 / pe, rel=1e-15, abs=0)
+    # the edges are heights near 1/2, exact to round-off: delta_m to about 1e-16 absolute
+    assert float(ds["delta_m"][0]) == pytest.approx(PE_CRITICAL / pe, rel=0, abs=1e-15)
+    np.testing.assert_array_equal(ds["phi_s"].values[0][:24], 1.0)
+    np.testing.assert_array_equal(ds["phi_s"].values[0][26:], 0.0)
 
 
 def test_batch_with_profiles_matches_single_runs():

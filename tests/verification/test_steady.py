@@ -219,3 +219,192 @@ def test_exact_mixing_layer_matches_the_curvature_method_near_pure_compositions(
     ex = exact_steady_state(make_closure(p))
     run = simulate(p, nz=2000)
     assert np.allclose(ex.mixing_layer(), run.mixing_layer, atol=2e-3)
+
+
+# ---------------------------------------------------------------------- Pe -> 0
+def _small_pe_series(closure):
+    r"""S_inf of a uniform-pressure steady state to O(Pe^4), from the zero-flux profile.
+
+    At steady state eq. (phi_s_ndl) has zero flux, phi' = -g(phi) with g = kappa(phi) phi (1 - phi)
+    (eq. (dphidz_mix) for constant Pe). Write g = lam g_hat, phi = K + lam psi1 + lam^2 psi2 +
+    lam^3 psi3 + ..., zeta = z - 1/2, and fix each order's constant by int psi_n = 0 (the mean
+    is K): psi1 = -g0 zeta, psi2 = (g0 g1/2)(zeta^2 - 1/12), psi3 = -(g0 g1^2/2)(zeta^3/3 -
+    zeta/12) - g0^2 g2 zeta^3/6 (g_n = d^n g/d phi^n at K). psi_n has the parity of n, so the
+    odd orders of Var = int (phi - K)^2 vanish and
+
+        Var = g0^2/12 + (g0^3 g2/240 - g0^2 g1^2/720) + O(g^6).
+
+    For the logistic of eq. (phisan) at K = 1/2 (g = Pe phi (1 - phi): g0 = Pe/4, g1 = 0,
+    g2 = -2 Pe) this is S_inf = 4 Var = Pe^2/48 - Pe^4/1920, the expansion of eq. (SPe),
+    1 - (4/Pe) tanh(Pe/4) = x^2/3 - 2 x^4/15 + ..., x = Pe/4. The remainder is O(Pe^4) relative.
+    """
+    k = closure.params.small_fraction
+    form = closure.peclet_form()  # g and its derivatives by hand (differences would cost digits)
+    if hasattr(form, "a"):  # kappa = a + b (1 - phi): g = c phi - (c + b) phi^2 + b phi^3
+        a, b = float(form.a), float(form.b)
+        c = a + b
+        g = np.array(
+            [
+                c * k - (c + b) * k**2 + b * k**3,
+                c - 2 * (c + b) * k + 3 * b * k**2,
+                -2 * (c + b) + 6 * b * k,
+            ]
+        )
+    else:  # schlick2015: kappa = P w, w = (1 - chi phi)^-2, g = P w q with q = phi (1 - phi)
+        big, chi = float(form.P), float(form.chi)
+        w = np.array([1.0, 2 * chi, 6 * chi**2]) / (1 - chi * k) ** np.array([2.0, 3.0, 4.0])
+        q = np.array([k * (1 - k), 1 - 2 * k, -2.0])
+        g = big * np.array(
+            [q[0] * w[0], q[1] * w[0] + q[0] * w[1], q[2] * w[0] + 2 * q[1] * w[1] + q[0] * w[2]]
+        )
+    g0, g1, g2 = g
+    var = g0**2 / 12 + (g0**3 * g2 / 240 - g0**2 * g1**2 / 720)
+    return var / (k * (1 - k))
+
+
+def _at_pe(base, pe):
+    """``base`` with its Pe(K) scaled to ``pe`` (Pe is proportional to B, or to C_s)."""
+    pe0 = make_closure(base).Pe
+    if base.closure == "schlick2015":
+        return base.replace(C_s=base.C_s * pe / pe0)
+    return base.replace(B=base.B * pe / pe0)
+
+
+SMALL_PE_CASES = [
+    Parameters(),  # the paper's closure, K = 1/2
+    Parameters(small_fraction=0.2),
+    Parameters(closure="constant", small_fraction=0.7),  # the logistic, eq. (phisan)
+    Parameters(size_ratio=4.0, small_fraction=1e-6),
+    Parameters(closure="schlick2015", small_fraction=0.35),  # separable, about phi = K
+]
+
+
+@pytest.mark.parametrize("base", SMALL_PE_CASES, ids=lambda p: f"{p.closure}-K{p.small_fraction}")
+@pytest.mark.parametrize("pe", [1e-3, 1e-5, 1e-8, 1e-10, 1e-12])
+def test_small_pe_segregation_matches_its_series(base, pe):
+    # the offset form z_hat = z0 - G(u) lost every digit here (S_inf = 2.3e-5 for 3.7e-23 at
+    # Pe = 4e-11), and mean (1 - mean) - int phi (1 - phi) cancels to 1e-16-sized noise
+    closure = make_closure(_at_pe(base, pe))
+    ex = exact_steady_state(closure)
+    assert ex.S_inf == pytest.approx(_small_pe_series(closure), rel=1e-10, abs=0)
+
+
+def test_zero_pe_is_the_uniform_state():
+    from granmix.exact.steady import SteadyStates, UniformSteadyState
+
+    for p in (Parameters(size_ratio=1.0), Parameters(size_ratio=1.0, small_fraction=0.3)):
+        states = SteadyStates([make_closure(p)])
+        assert isinstance(states[0], UniformSteadyState)
+        assert states.S_inf[0] == 0.0 and states.mixing_layer() == (0.0, 1.0, 1.0)
+        np.testing.assert_array_equal(states.cell_averages(50), p.small_fraction)
+
+
+def _variance_of_pi(depth):
+    """Var of Pi(z_hat) over the layer: by quadrature where Pi is bounded (overburden); for
+    lithostatic pressure Pi = -ln(1 - z)/beta, an exponential variable over beta: 1/beta^2."""
+    from scipy.integrate import quad
+
+    if not depth.is_bounded:
+        return 1.0 / float(depth.c1) ** 2
+    mean = quad(lambda z: float(depth.Pi(z)), 0, 1, epsabs=0, epsrel=1e-13)[0]
+    return quad(lambda z: (float(depth.Pi(z)) - mean) ** 2, 0, 1, epsabs=0, epsrel=1e-13)[0]
+
+
+@pytest.mark.parametrize("pressure", ["overburden", "lithostatic"])
+@pytest.mark.parametrize("pe", [1e-9, 1e-12])
+def test_small_pe_with_depth_dependent_pressure(pressure, pe):
+    # leading order with depth: phi' = -pi(z) g(phi) gives psi1 = -g0 (Pi(z) - mean of Pi), so
+    # S_inf -> g0^2 Var(Pi)/(K (1 - K)); the next order is O(Pe) relative (no parity symmetry)
+    k = 0.4
+    closure = make_closure(_at_pe(Parameters(pressure=pressure, small_fraction=k), pe))
+    g0 = float(closure.kappa(np.array([k]))[0]) * k * (1 - k)
+    want = g0**2 * _variance_of_pi(closure.depth_form()) / (k * (1 - k))
+    assert exact_steady_state(closure).S_inf == pytest.approx(want, rel=100 * pe, abs=0)
+
+
+PE_GRID = np.geomspace(1e-15, 1e3, 61)
+
+
+@pytest.mark.parametrize(
+    "base",
+    [
+        Parameters(),
+        Parameters(small_fraction=0.2),
+        Parameters(closure="constant", small_fraction=0.9),
+    ],
+    ids=["paper", "K0.2", "constant-K0.9"],
+)
+def test_exact_state_is_monotone_in_pe_and_keeps_its_mass(base):
+    from granmix.exact.steady import SteadyStates
+
+    states = SteadyStates([make_closure(_at_pe(base, pe)) for pe in PE_GRID])
+    s = states.S_inf
+    assert np.all(np.diff(s) > 0) and s[0] > 0 and s[-1] < 1, s  # never full segregation
+    k = base.small_fraction
+    for nz in (50, 250):
+        assert np.abs(states.cell_averages(nz).mean(axis=1) - k).max() <= 1e-14
+    np.testing.assert_allclose(states.profile(np.linspace(0, 1, 5))[0], k, rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "base", [Parameters(closure="schlick2015"), Parameters(pressure="overburden")]
+)
+def test_separable_state_is_monotone_in_pe_and_keeps_its_mass(base):
+    from granmix.exact.steady import SteadyStates
+
+    states = SteadyStates([make_closure(_at_pe(base, pe)) for pe in PE_GRID[::2]])
+    assert np.all(np.diff(states.S_inf) > 0) and states.S_inf[-1] < 1
+    # nz >= Pe: the cells resolve the interface; the mass condition is held on the solver's
+    # own quadrature (2 Pe_max panels), exact to 5e-14 at Pe = 1000
+    assert np.abs(states.cell_averages(2000).mean(axis=1) - 0.5).max() <= 1e-13
+
+
+def test_edges_of_the_nearly_uniform_closed_form():
+    # Pe <= 4 is solved about phi = K: below Pe_c no extremum of phi'' lies in the layer, so
+    # both edges sit on the walls; above it the edges are eq. (z1z2_mix), delta_m = eq. (delta_m)
+    base = Parameters(closure="constant")
+    for pe in (1e-14, 1e-6, 1.0, 2.6):
+        ex = exact_steady_state(make_closure(_at_pe(base, pe)))
+        phi0, phi1 = ex.wall_values()
+        assert phi0 > 0.5 > phi1  # the profile is not flat, the edges are not there
+        assert ex.mixing_layer() == (0.0, 1.0, 1.0)
+    for pe in (2.7, 3.0, 4.0):
+        z1, z2, d = exact_steady_state(make_closure(_at_pe(base, pe))).mixing_layer()
+        assert d == pytest.approx(theory.PE_CRITICAL / pe, rel=1e-12, abs=0)
+        assert z1 == pytest.approx(0.5 - theory.PE_CRITICAL / (2 * pe), abs=1e-12)
+
+
+def test_reported_small_pe_cases():
+    from granmix import steady_batch
+
+    p = Parameters()
+    for b in (1e-6, 1e-12, 1e-15, 1e-16, 1e-20):
+        ds = steady_batch([p.replace(B=b)], nz=50)
+        pe = float(ds["Pe"][0])
+        s = float(ds["S_inf"][0])
+        assert s == pytest.approx(_small_pe_series(make_closure(p.replace(B=b))), rel=1e-10, abs=0)
+        assert s == pytest.approx(pe**2 / 48, rel=1e-8, abs=0)  # K = 1/2: eq. (SPe)'s limit
+        phi = ds["phi_s"].values[0]  # at the cell centres: K -+ Pe/8 (it was 1.0 everywhere)
+        assert np.abs(phi - 0.5).max() <= pe / 8 + 1e-16 and np.all(np.diff(phi) <= 0)
+        cells = exact_steady_state(make_closure(p.replace(B=b))).cell_averages(50)
+        assert abs(cells.mean() - 0.5) <= 1e-15
+        assert float(ds["delta_m"][0]) == 1.0
+    # Pe = 4e-307: S_inf ~ 4e-615 underflows to 0 (it was NaN), the profile is K
+    ds = steady_batch([p.replace(B=1e-308)], nz=50)
+    assert float(ds["S_inf"][0]) == 0.0 and float(ds["delta_m"][0]) == 1.0
+    np.testing.assert_array_equal(ds["phi_s"].values[0], 0.5)
+    # near R_d = 1 (the time-stepped run agrees; its own S_inf is round-off)
+    exact = []
+    for r in (1 + 3e-15, 1 + 1e-12, 1 + 1e-8):
+        run = simulate(p.replace(size_ratio=r), nz=50)
+        exact.append(run.S_inf_exact)
+        assert run.S_inf_exact == pytest.approx(
+            _small_pe_series(run.model.closure), rel=1e-10, abs=0
+        )
+        assert run.S_inf_exact == pytest.approx(run.Pe**2 / 48, rel=1e-8, abs=0)
+        assert run.delta_m_exact == 1.0
+    assert np.all(np.diff(exact) > 0)
+    run = simulate(p.replace(B=1e-20), nz=50)
+    assert run.S_inf_exact == pytest.approx(run.Pe**2 / 48, rel=1e-12, abs=0)
+    assert run.delta_m_exact == 1.0
+    assert theory.segregation_steady_logistic(1e-8) == pytest.approx(1e-16 / 48, rel=1e-14, abs=0)

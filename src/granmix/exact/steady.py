@@ -30,6 +30,22 @@ lithostatic: Pi = -ln(1 - z)/beta, infinite at the top, where phi_s = 0 exactly.
 Both edges follow the wall rule of :func:`granmix.diagnostics.edge_or_wall`, as the discrete
 curvature method does.
 
+Small Pe (nearly uniform states, Pe(phi) up to 4 across the layer): the offset form loses every
+digit as Pe -> 0 (z0 ~ G(logit K) grows like ln(Pe)/Pe while z_hat is of order 1), and S_inf,
+which tends to Pe^2/48 (eq. (SPe) expanded: 1 - (4/Pe) tanh(Pe/4) = Pe^2/48 - Pe^4/1920 + ...),
+would be a difference of two terms of order 1. Such states are solved about phi = K instead:
+for Delta = u - logit K, c [G(u) - G(logit K)] = c (z_k - z_hat) (z_k: where phi = K) is written
+as logs of one sign (closed form) or integrated by Gauss-Legendre in the logit (other closures),
+and the mass and variance come from the deviations phi - K themselves, so that every result is
+exact to a few units of round-off relative however small Pe is, and Pe -> 0 tends to the uniform
+state phi_s = K, S_inf = 0, delta_m = 1 (the edges of eq. (z1z2_mix) leave the layer below Pe_c).
+The closed form's S_inf comes from its variance wherever S_inf < 1/2.
+
+Some states cannot be computed, and say so (reason ``"none: ..."``, NaN results): Pe(phi) not a
+finite positive number (inputs whose products over- or underflow), above 1e150, varying over phi
+by more than a factor 1e6 (G loses its digits), or, by quadrature, above 1e5 (the panels would
+be coarser than the interface).
+
 The shear profile cancels from Pe, so it changes nothing here, except where it vanishes: below a
 static base (:attr:`~granmix.profiles.ShearProfile.z_static`, e.g. ``shear=mu_i`` with
 depth-increasing pressure) the grains do not move, so they keep their initial values and the
@@ -1202,7 +1218,8 @@ class SteadyStates:
     ----------
     reason
         Per case, what the state is: ``"closed form: ..."``, ``"separable: ..."``,
-        ``"uniform: ..."`` or ``"none: ..."`` (no single steady state; its results are NaN).
+        ``"uniform: ..."`` or ``"none: ..."`` (no single steady state, or one that cannot be
+        computed: Pe not finite, too large or too uneven; its results are NaN).
     """
 
     def __init__(

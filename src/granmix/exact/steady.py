@@ -373,20 +373,26 @@ class _ClosedForm:
         o = g_k + 0.5
         walls = np.array([0.0, 1.0])
         low = k <= 0.5
+        scale = np.minimum(k, 1.0 - k)
+        best, stalled = np.full(rows.size, np.inf), np.zeros(rows.size, dtype=int)
+        held = np.zeros(rows.size, dtype=bool)
         u = None
         for _ in range(200):
             u = self._far_logit(o[:, None] - walls, rows, u)
             log_phi, log_rest, log_b, gap = self._wall_log_ratios(u, rows)
             err = np.where(low, (log_b - log_rest) / a - k, (1.0 - k) - (log_phi - log_b) / c)
+            # held: the mass to round-off relative to K (or 1 - K), or at the noise of its
+            # evaluation (a few ulps, more where b >> a): three steps without halving |err|
+            size = np.abs(err)
+            stalled = np.where((size > 0.5 * best) & (size <= 1e-12 * scale), stalled + 1, 0)
+            best = np.minimum(best, size)
+            held |= (size <= 1e-15 * scale) | (stalled >= 3) | (size == 0)
             lo, hi = np.where(err < 0, o, lo), np.where(err > 0, o, hi)
             new = o - err / np.maximum(gap, 1e-300)
             new = np.where((new < lo) | (new > hi), 0.5 * (lo + hi), new)
-            # stop at the mass to round-off relative to K (or 1 - K), or o to its last bits
-            held = np.abs(err) <= 1e-15 * np.minimum(k, 1.0 - k)
             new = np.where(held, o, new)
-            done = np.all(held | (np.abs(new - o) <= 4e-16 * np.abs(o)))
             o = new
-            if done:
+            if np.all(held):
                 break
         z_k = o - g_k
         # the walls of the state held by z_k (its offset is recomputed from it)
@@ -1166,6 +1172,9 @@ _PE_MAX = 1e150
 _PE_RATIO_MAX = 1e6
 
 
+_PHI_SAMPLES = np.linspace(0.0, 1.0, 33)
+
+
 def _refusal(closure: Closure) -> str | None:
     """Why no steady state of ``closure`` can be computed (a ``"none: ..."`` reason), or None.
 
@@ -1176,9 +1185,9 @@ def _refusal(closure: Closure) -> str | None:
     ``_QUADRATURE_PE_MAX`` (1e5), the closed form any Pe below 1e150.
     """
     with np.errstate(all="ignore"):
-        kap = np.asarray(closure.peclet_form().kappa(np.linspace(0.0, 1.0, 33)), dtype=float)
-        lo, hi = float(np.min(kap)), float(np.max(kap))
-    if not (np.all(np.isfinite(kap)) and (lo > 0.0 or hi == 0.0)):
+        kap = np.asarray(closure.peclet_form().kappa(_PHI_SAMPLES), dtype=float)
+        lo, hi = float(kap.min()), float(kap.max())  # NaN if any is
+    if not (math.isfinite(lo) and math.isfinite(hi) and (lo > 0.0 or hi == 0.0)):
         return (
             f"none: Pe(phi_s) at p0 is not a finite positive number for every phi_s in [0, 1] "
             f"(it ranges over [{lo:.3g}, {hi:.3g}]): the inputs of Pe over- or underflow"

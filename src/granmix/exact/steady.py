@@ -1190,7 +1190,8 @@ def _refusal(closure: Closure) -> str | None:
     if not (math.isfinite(lo) and math.isfinite(hi) and (lo > 0.0 or hi == 0.0)):
         return (
             f"none: Pe(phi_s) at p0 is not a finite positive number for every phi_s in [0, 1] "
-            f"(it ranges over [{lo:.3g}, {hi:.3g}]): the inputs of Pe over- or underflow"
+            f"(it is {kap[0]:.3g} at phi_s = 0 and {kap[-1]:.3g} at phi_s = 1): the inputs of Pe "
+            "over- or underflow"
         )
     if hi > _PE_MAX:
         return (

@@ -133,7 +133,7 @@ def _bad_calls():
         (lambda: simulate(P, nz=50, throw="no"), "throw must be True or False"),
         (lambda: simulate(P.replace(A=1e308), nz=50, t_end=100.0), "the diffusion rate A u0/h"),
         (lambda: gm.simulate_batch(P), "params must be a sequence of granmix.Parameters"),
-        (lambda: gm.simulate_batch([{"size_ratio": 2}]), "params[0] must be a granmix.Param"),
+        (lambda: gm.simulate_batch([{"size_ratio": 2}]), "case 0 is a dict"),
         (lambda: gm.simulate_batch([P], solver="EXTRAP"), "solver must be a granmix.Solver"),
         (lambda: gm.simulate_batch([P], nz=60, t_end=[10.0]), "t_end must be a real number"),
         (lambda: gm.simulate_batch([P], nz=60, t_end=True), "t_end must be a real number"),

@@ -71,23 +71,6 @@ def _as_list(x, n: int, name: str = "ic") -> list:
     return x
 
 
-def _parameter_list(params: object) -> list[Parameters]:
-    """``params`` as a list of :class:`Parameters`, or one ParameterError saying what it is."""
-    if isinstance(params, (Parameters, str, bytes, dict)) or not hasattr(params, "__iter__"):
-        raise ParameterError(
-            "params must be a sequence of granmix.Parameters (one per case), got "
-            + (f"one {type(params).__name__}" if params is not None else "None")
-        )
-    out = list(params)
-    for k, p in enumerate(out):
-        if not isinstance(p, Parameters):
-            raise ParameterError(
-                f"params[{k}] must be a granmix.Parameters, got a {type(p).__name__}; build "
-                "one with Parameters(...) or Parameters.from_mapping({...})"
-            )
-    return out
-
-
 def _output_times(t_hat: ArrayLike) -> Array:
     """The S(t) output times of :func:`simulate_batch` (t_hat): finite, >= 0, ascending."""
     t = real_array(t_hat, "t_hat", "an array of times in units of h/f_sl(K)")
@@ -139,7 +122,7 @@ def simulate_batch(
     solver = solver or Solver()
     if solver.method != "EXTRAP":
         raise ParameterError(f"simulate_batch runs method='EXTRAP' only, not {solver.method!r}")
-    params = _parameter_list(params)
+    params = _case_list(params)
     n = len(params)
     ics = _as_list(ic, n)
     for k, start in enumerate(ics):

@@ -701,6 +701,25 @@ class _Separable:
     cases of one stackable closure form (first axis = cases), on ragged quadrature and edge
     grids (flat arrays with a case index per point)."""
 
+    def _set_cases(
+        self,
+        form: PecletForm,
+        depth: DepthFactor,
+        small_fraction: Array,
+        mass: Array,
+        z_lo: Array,
+        frozen: Sequence[Array | None],
+        kappa_max: Array,
+    ) -> None:
+        """The cases' closure form, depth factor, K, masses, flowing bottoms and frozen
+        coefficients (shared by :class:`_NearUniform`, which solves them differently)."""
+        self.form, self.depth = form, depth
+        self.k, self.mass, self.z_lo = small_fraction, mass, z_lo
+        self.frozen = list(frozen)
+        self.n = self.k.size
+        self._kappa_max = kappa_max
+        self._damped = not form.monotone
+
     def __init__(
         self,
         form: PecletForm,
@@ -711,12 +730,7 @@ class _Separable:
         frozen: Sequence[Array | None],
         kappa_max: Array,
     ) -> None:
-        self.form, self.depth = form, depth
-        self.k, self.mass, self.z_lo = small_fraction, mass, z_lo
-        self.frozen = list(frozen)
-        self.n = self.k.size
-        self._kappa_max = kappa_max
-        self._damped = not form.monotone
+        self._set_cases(form, depth, small_fraction, mass, z_lo, frozen, kappa_max)
         n_panels = np.minimum(np.maximum(400, 2.0 * kappa_max), 200_000).astype(int)
         nodes = [
             _depth_quadrature(float(z), int(p), float(c0), float(c1), float(k))
@@ -1019,12 +1033,7 @@ class _NearUniform(_Separable):
         frozen: Sequence[Array | None],
         kappa_max: Array,
     ) -> None:
-        self.form, self.depth = form, depth
-        self.k, self.mass, self.z_lo = small_fraction, mass, z_lo
-        self.frozen = list(frozen)
-        self.n = self.k.size
-        self._kappa_max = kappa_max
-        self._damped = not form.monotone
+        self._set_cases(form, depth, small_fraction, mass, z_lo, frozen, kappa_max)
         self.k_f = mass / (1.0 - z_lo)
         self.u_f = np.log(self.k_f) - np.log1p(-self.k_f)
         self._scale = np.broadcast_to(np.asarray(form.kappa(self.k_f), dtype=float), (self.n,))

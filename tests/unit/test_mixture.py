@@ -179,6 +179,47 @@ def test_the_ill_posedness_warning_fires_on_the_compiled_path_too(monkeypatch):
     assert len(got) == 2 and got[0].filename == __file__
 
 
+def test_the_ill_posedness_check_is_kept_for_equal_inputs_only(monkeypatch):
+    # the check (seeded, so a function of its inputs) is computed once for equal closure,
+    # species, shear rate and pressure; a closure that is not a value is checked every time
+    import dataclasses
+
+    import granmix.runs.mixture as rm
+
+    calls: list[tuple] = []
+
+    def counted(*args):
+        calls.append(args)
+        return ill_posed_fraction(*args)
+
+    monkeypatch.setattr(rm, "ill_posed_fraction", counted)
+    monkeypatch.setattr(rm, "_ILL_POSED", type(rm._ILL_POSED)())
+    p = Parameters()
+    mix = Mixture([50e-6, 80e-6, 143e-6], [0.2, 0.3, 0.5])
+    run = lambda **kw: simulate_mixture(kw.pop("params", p), mix, ic="mixed", nz=40,  # noqa: E731
+                                        t_end=1e-3, **kw)  # fmt: skip
+    run()
+    run(closure=make_mixture_closure("trewhela2021", p, mix.K))  # an equal closure
+    assert len(calls) == 1
+    run(params=dataclasses.replace(p, u0=2 * p.u0))  # twice the shear rate u0/h
+    run(closure=make_mixture_closure("trewhela2021", dataclasses.replace(p, B=0.9 * p.B), mix.K))
+    assert len(calls) == 3
+
+    class Scaled(type(make_mixture_closure("trewhela2021", p, mix.K))):  # type: ignore[misc]
+        scale = 1.0  # state outside the dataclass fields: its answers are not kept
+
+    law = Scaled.from_parameters(p, mix.K)
+    assert rm._value_key(law) is None and rm._value_key(np.ones(2)) is None
+    run(closure=law)
+    run(closure=law)
+    assert len(calls) == 5
+    monkeypatch.setattr(rm, "_ILL_POSED_KEEP", 2)
+    for k in range(4):
+        rm._ill_posed(rm._prepare(dataclasses.replace(p, p0=(k + 1) * p.p0), mix, "mixed", 40,
+                                  "EXTRAP", None, None, None, None, False).model)  # fmt: skip
+    assert len(rm._ILL_POSED) == 2
+
+
 # ---------------------------------------------------------------------- the model
 @pytest.mark.parametrize("closure", ["trewhela2021", "constant"])
 @pytest.mark.parametrize(

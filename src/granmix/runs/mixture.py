@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import warnings
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -304,9 +306,11 @@ def simulate_mixture(
     nz
         Number of cells (default 250, or more where the cell Peclet number needs it).
     method
-        ``"EXTRAP"`` (default): granmix's compiled engine, for N species the order-4
-        Rosenbrock RODAS4 of :mod:`granmix.solvers.mixture_compiled` (where the closure has no
-        compiled form or the grid has upwind-blended faces: scipy's BDF); ``"BDF"`` or
+        ``"EXTRAP"`` (default): granmix's compiled engine, for N species the variable-order
+        NDF of :mod:`granmix.solvers.mixture_bdf` (the scheme
+        :data:`granmix.solvers.mixture_compiled.DEFAULT_SCHEME`; RODAS4 and ROS2 are the
+        others), where the closure has no compiled form or the grid has upwind-blended faces:
+        scipy's BDF; ``"BDF"`` or
         ``"Radau"``: scipy, with the block-tridiagonal Jacobian by coloured differences.
     t_end
         Final time in seconds; ``None`` runs until steady.
@@ -338,11 +342,63 @@ def simulate_mixture(
     return _finish(case, traj, throw)
 
 
+#: :func:`_ill_posed`'s answers by their inputs, the most recent last (at most
+#: :data:`_ILL_POSED_KEEP`): the cases of a sweep, a batch or the app that share closure,
+#: species, shear rate and pressure check once (ten species: ~4.5 ms a check)
+_ILL_POSED: OrderedDict[tuple, float] = OrderedDict()
+_ILL_POSED_KEEP = 1024
+_ILL_POSED_LOCK = threading.Lock()
+
+
+def _value_key(obj: object) -> object | None:
+    """A hashable key equal for equal values, or None: numbers, strings, None, tuples of them,
+    and instances of frozen dataclasses of them (keyed with their class, which must itself be
+    declared a frozen dataclass). Anything else (an array, a mutable object, a subclass that
+    may hold more state) is not keyed."""
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    if isinstance(obj, tuple):
+        keys = tuple(_value_key(v) for v in obj)
+        bad = any(k is None and v is not None for k, v in zip(keys, obj, strict=True))
+        return None if bad else keys
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        # its own class frozen, as a dataclass (a plain subclass of one may hold more state)
+        own = type(obj).__dict__.get("__dataclass_params__")
+        if own is None or not own.frozen:
+            return None
+        values = _value_key(tuple(getattr(obj, f.name) for f in dataclasses.fields(obj)))
+        return None if values is None else (type(obj), values)
+    return None
+
+
 def _ill_posed(model: MixtureModel) -> float:
     """:func:`~granmix.mixture_closures.ill_posed_fraction` of the model's closure and species
-    at the layer's reference shear rate and pressure."""
+    at the layer's reference shear rate and pressure, kept by its inputs where the closure is
+    a value (:func:`_value_key`; the check is seeded, so the same inputs give the same
+    answer)."""
     p = model.params
-    return ill_posed_fraction(model.closure, model.mixture.d, model.rho, p.shear_rate, p.p0, p.g)
+    args = (
+        model.closure,
+        tuple(float(v) for v in model.mixture.d),
+        tuple(float(v) for v in np.ravel(model.rho)),
+        float(p.shear_rate),
+        float(p.p0),
+        float(p.g),
+    )
+    closure_key = _value_key(model.closure)
+    if closure_key is None:
+        return ill_posed_fraction(*args)
+    key = (closure_key, *args[1:])
+    with _ILL_POSED_LOCK:
+        if key in _ILL_POSED:
+            _ILL_POSED.move_to_end(key)
+            return _ILL_POSED[key]
+    bad = ill_posed_fraction(*args)
+    with _ILL_POSED_LOCK:
+        _ILL_POSED[key] = bad
+        while len(_ILL_POSED) > _ILL_POSED_KEEP:
+            _ILL_POSED.popitem(last=False)
+    return bad
 
 
 def _warn_ill_posed(model: MixtureModel, bad: float, stacklevel: int = 3) -> None:

@@ -8,14 +8,15 @@ backward-difference array D and its rescaling on a step change of their Sect. 2.
 engine's block-tridiagonal Jacobian: order k, step h, predictor y_p = sum_{j<=k} D_j,
 psi = sum_{j=1}^k gamma_j D_j / alpha_k and the corrector c f(y) - psi - (y - y_p) = 0,
 c = h / alpha_k, solved by Newton with M = I - c J factorised by :func:`._factor`. J is
-evaluated again only when the iteration fails to converge (at most 4 iterations, converged
-when the rate-extrapolated correction is under ``newton_tol`` in the error norm); M is
-factorised again when c has moved by more than :data:`_DGMAX` from the c of its factorisation
-(CVODE's rule; scipy factorises on every change of h or k) or after a failed iteration. The
-local error is error_const_k ``|y - y_p|``; the next step and order from the errors of orders
-k - 1, k, k + 1 (Shampine & Reichelt's Sect. 2.3).
+evaluated again only when the iteration fails to converge (at most 4 iterations, with CVODE's
+convergence test: :func:`_newton`); M is factorised again when c has moved by more than
+:data:`_DGMAX` from the c of its factorisation (CVODE's rule; scipy factorises on every change
+of h or k) or after a failed iteration, and when a growing step is what moved c, M is
+factorised at c :data:`_C_AHEAD` (ahead of the step's growth). The local error is
+error_const_k ``|y - y_p|``; the next step and order from the errors of orders k - 1, k, k + 1
+(Shampine & Reichelt's Sect. 2.3).
 
-Per step this costs about two rhs calls and two block solves, against RODAS4's five rhs, one
+Per step this costs one or two rhs calls and block solves, against RODAS4's five rhs, one
 Jacobian, one factorisation and six solves (:mod:`.mixture_compiled`): a large-N gain where the
 Jacobian and its blocks dominate. Every update is a combination of rhs values passed through
 M^-1 and of differences of states, so each species' mass is kept to round-off as with RODAS4.
@@ -46,6 +47,19 @@ __all__: list[str] = []
 
 #: the highest order; Newton iterations per attempt
 _MAX_ORDER, _NEWTON_MAXITER = 5, 4
+#: CVODE's Newton convergence test (Hindmarsh et al. 2005, ACM TOMS 31, 363, Sect. 2.1; the
+#: code's cvNlsConvTest): converged when error_const_k min(1, R) ``|dy|`` <= this, R the
+#: convergence rate (kept from step to step, 1 after a new factorisation), i.e. when the
+#: iteration's remaining error is this fraction of the local error allowed. CVODE's 0.1 let
+#: unconverged corrections into the error estimate (ten species, nz = 250: 35 % more steps and
+#: 40 rejected from the stable start); 0.01 took 7 % more steps and 8 % fewer rhs calls than
+#: scipy's test (the correction's extrapolated remainder under min(0.03, rtol^0.5) = 1e-3 of the
+#: tolerance, which needs two iterations on every step), with S(t) as close to a tight reference
+#: (rtol 1e-10) as before
+_NEWTON_COEF = 0.01
+#: CVODE's ratio of successive corrections taken as divergence, and its bound on how fast the
+#: rate estimate may fall from one iteration to the next
+_RDIV, _CRDOWN = 2.0, 0.3
 #: bounds of one step-size change
 _MIN_FACTOR, _MAX_FACTOR = 0.2, 10.0
 #: the factorisation of M = I - c J is kept while ``|c / c_lu - 1|`` <= this (c_lu its c):
@@ -54,6 +68,10 @@ _MIN_FACTOR, _MAX_FACTOR = 0.2, 10.0
 #: 91 ms from the stable and unstable starts, 0.3 55 and 71 ms with the same steps; 0.5 was no
 #: faster and moved a ternary steady state by 2e-9
 _DGMAX = 0.3
+#: when a growing step moves c past :data:`_DGMAX`, M is factorised at c times this: the steps
+#: grow, so the factorisation is then good for c up to 1.5 times the c where it was needed
+#: instead of 1.3 (ten species, nz = 250, stable start: 38 factorisations instead of 42)
+_C_AHEAD = 1.0 + 0.5 * _DGMAX
 #: Shampine & Reichelt's (1997) Table 1 kappa of the NDF, orders 0 to 5
 _KAPPA = np.array([0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0])
 _GAMMA = np.concatenate(([0.0], np.cumsum(1.0 / np.arange(1, _MAX_ORDER + 1))))
@@ -102,29 +120,79 @@ def _change_d(D, order, factor, ru, rm, um, new):
                 D[k, i, c] = new[k, i, c]
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+#: the flags of the passes whose sums run in any order (norms): the compiler may then keep
+#: several partial sums in vector registers (the order is fixed by the compiled code, so a run
+#: repeats to the bit); every other kernel keeps its sums in program order
+_REDUCE = {"contract", "reassoc"}
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath=_REDUCE)
 def _norm(x, wt):
     """The RMS norm of x wt over every value (``wt`` = 1 / (atol + rtol ``|y|``), the
     reciprocal error scale, set once a step: each norm is then multiplications, with no
-    division), summed in four interleaved partial sums (the step control's norm is about 1, so
-    the order of the sums moves it by round-off only)."""
+    division), the sum in the compiler's order (vectorised: the step control's norm is about 1,
+    so the order of the sums moves it by round-off only)."""
     v, w = x.reshape(-1), wt.reshape(-1)
-    n = v.size
-    a0 = a1 = a2 = a3 = 0.0
-    k = 0
-    while k + 4 <= n:
-        e0, e1 = v[k] * w[k], v[k + 1] * w[k + 1]
-        e2, e3 = v[k + 2] * w[k + 2], v[k + 3] * w[k + 3]
-        a0 += e0 * e0
-        a1 += e1 * e1
-        a2 += e2 * e2
-        a3 += e3 * e3
-        k += 4
-    while k < n:
-        e0 = v[k] * w[k]
-        a0 += e0 * e0
-        k += 1
-    return np.sqrt(((a0 + a1) + (a2 + a3)) / n)
+    acc = 0.0
+    for k in range(v.size):
+        e = v[k] * w[k]
+        acc += e * e
+    return np.sqrt(acc / v.size)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath=_REDUCE)
+def _scaled_norm(x, s, wt):
+    """:func:`_norm` (s x, wt), without forming s x."""
+    v, w = x.reshape(-1), wt.reshape(-1)
+    acc = 0.0
+    for k in range(v.size):
+        e = (s * v[k]) * w[k]
+        acc += e * e
+    return np.sqrt(acc / v.size)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _update(y, d, dy):
+    """y += dy and d += dy."""
+    yv, dv, v = y.reshape(-1), d.reshape(-1), dy.reshape(-1)
+    for k in range(v.size):
+        yv[k] += v[k]
+        dv[k] += v[k]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _error(y, d, ec, rtol, atol, wt):
+    """The local error estimate :func:`_scaled_norm` (d, ``ec``, wt) with the error scale wt =
+    1 / (atol + rtol ``|y|``) set first."""
+    yv, w = y.reshape(-1), wt.reshape(-1)
+    for k in range(w.size):
+        w[k] = 1.0 / (atol + rtol * abs(yv[k]))
+    return _scaled_norm(d, ec, wt)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _max_abs(x):
+    """max ``|x|`` over every value, NaN if any is NaN: the largest of the values' bit patterns
+    with the sign cleared (for doubles without sign these order as the values do, with every
+    NaN above infinity), an integer maximum that the compiler vectorises (a floating maximum
+    with NaN kept does not vectorise)."""
+    bits = x.reshape(-1).view(np.int64)
+    top = 0
+    for k in range(bits.size):
+        top = max(top, bits[k] & 0x7FFFFFFFFFFFFFFF)
+    return np.array([top]).view(np.float64)[0]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _derivative(psi, d, ic, y_new, y, f, diff):
+    """f = (psi + d) ``ic`` (the corrector's derivative, ``ic`` = 1/c) and max ``|y_new - y|``
+    (:func:`_max_abs`; ``diff``: work)."""
+    pv, dv, fv = psi.reshape(-1), d.reshape(-1), f.reshape(-1)
+    a, b, w = y_new.reshape(-1), y.reshape(-1), diff.reshape(-1)
+    for k in range(fv.size):
+        fv[k] = (pv[k] + dv[k]) * ic
+        w[k] = a[k] - b[k]
+    return _max_abs(diff)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -147,12 +215,15 @@ def _predict(D, order, a_k, rtol, atol, y_pred, psi, wt):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _newton(mod, y_pred, psi, cc, wt, tol, maxiter, fac, jac, work, y, d, f, r, dy):
+def _newton(mod, y_pred, psi, cc, wt, coef, ec, rate, maxiter, fac, jac, work, y, d, f, r, dy):
     """Modified Newton on c f(y) - psi - d = 0, d = y - y_p, from y = y_p with the factors
-    ``fac`` of M (scipy's ``solve_bdf_system``): stops when the correction's norm, extrapolated
-    with the observed rate, is under ``tol``; gives up on a rate >= 1, a rate too slow to get
-    there in ``maxiter`` iterations, or a non-finite residual. Returns (converged, iterations,
-    rhs calls); y and d hold the iterate."""
+    ``fac`` of M, with CVODE's convergence test (:data:`_NEWTON_COEF`): converged when
+    ``ec`` min(1, R) ``|dy|`` <= ``coef`` (``ec`` the order's error constant), the rate R =
+    max(:data:`_CRDOWN` R, ``|dy| / |dy_prev|``) updated from the second iteration on and
+    ``rate`` on the first (the rate of the last iteration before, 1 after a new factorisation).
+    Gives up after ``maxiter`` iterations, on a correction :data:`_RDIV` times the one before,
+    or on a non-finite residual. Returns (converged, iterations, rate); y and d hold the
+    iterate."""
     lu, piv, x, pl, zc = fac
     m, nz = y.shape
     for i in range(m):
@@ -160,31 +231,28 @@ def _newton(mod, y_pred, psi, cc, wt, tol, maxiter, fac, jac, work, y, d, f, r, 
             y[i, c] = y_pred[i, c]
             d[i, c] = 0.0
     dy_old = -1.0
-    n_iter = 0
     for k in range(maxiter):
-        n_iter = k + 1
         _ev(y, mod, False, f, jac[0], jac[1], jac[2], work)
-        chk = 0.0  # NaN once any residual is not finite (as _finite, in the same pass)
         for i in range(m):
             for c in range(nz):
-                v = cc * f[i, c] - psi[i, c] - d[i, c]
-                r[i, c] = v
-                chk += v * 0.0
-        if not np.isfinite(chk):
-            return False, n_iter, n_iter
+                r[i, c] = cc * f[i, c] - psi[i, c] - d[i, c]
         _solve(lu, pl, x, r, dy, zc)
+        _update(y, d, dy)  # a failed iteration's y and d are not used
         dy_norm = _norm(dy, wt)
-        rate = dy_norm / dy_old if dy_old > 0.0 else -1.0
-        if rate >= 0.0 and (rate >= 1.0 or rate ** (maxiter - k) / (1.0 - rate) * dy_norm > tol):
-            return False, n_iter, n_iter
-        for i in range(m):
-            for c in range(nz):
-                y[i, c] += dy[i, c]
-                d[i, c] += dy[i, c]
-        if dy_norm == 0.0 or (rate >= 0.0 and rate / (1.0 - rate) * dy_norm < tol):
-            return True, n_iter, n_iter
+        # a residual that is not finite makes the correction, and so its norm, not finite (a
+        # NaN or an infinity passes through M^-1's products to every later cell, and a finite
+        # residual whose correction overflows fails the same way): tested once, on the norm,
+        # instead of with a sum over the residual (a chain of N nz dependent additions)
+        if not np.isfinite(dy_norm):
+            return False, k + 1, rate
+        if k > 0:
+            if dy_norm > _RDIV * dy_old:
+                return False, k + 1, rate
+            rate = max(_CRDOWN * rate, dy_norm / dy_old)
+        if ec * min(1.0, rate) * dy_norm <= coef:
+            return True, k + 1, rate
         dy_old = dy_norm
-    return False, n_iter, n_iter
+    return False, maxiter, rate
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -225,7 +293,6 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     y_pred, y_new = np.empty((m, nz)), np.empty((m, nz))
     wt, psi, d = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
     f, r, dy = np.empty((m, nz)), np.empty((m, nz)), np.empty((m, nz))
-    newton_tol = max(10.0 * np.finfo(np.float64).eps / rtol, min(0.03, rtol**0.5))
     _ev(y, mod, True, f, jac[0], jac[1], jac[2], work)
     steps, cap, nbuf, idx = _begin(y, f, K, sigma, states, n_keep)
     count, stride = 1, 1
@@ -236,7 +303,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             D[1, i, c] = h * f[i, c]
     order, n_equal = 1, 0
     have_lu = False
-    c_lu = 1.0
+    c_lu = rate = 1.0
     n_steps, n_rhs, n_jac = 0, 1, 1
     while True:
         code = _stop(ctl, n_steps, max_steps)
@@ -265,19 +332,23 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             a_k = _ALPHA[order]
             cc = h / a_k
             _predict(D, order, a_k, rtol, atol, y_pred, psi, wt)
+            ahead = False  # a growing step moved c: factorise ahead of it
             if have_lu and abs(cc / c_lu - 1.0) > _DGMAX:
+                ahead = cc > c_lu
                 have_lu = False
             converged = False
             while not converged:
                 if not have_lu:
-                    if not _factor(jac[0], jac[1], jac[2], cc, lu, piv, x, pl):
+                    c_lu = cc * _C_AHEAD if ahead else cc
+                    ahead = False
+                    if not _factor(jac[0], jac[1], jac[2], c_lu, lu, piv, x, pl):
                         break
                     have_lu = True
-                    c_lu = cc
-                converged, n_iter, n_ev = _newton(mod, y_pred, psi, cc, wt, newton_tol,
-                                                  _NEWTON_MAXITER, fac, jac, work, y_new, d, f,
-                                                  r, dy)  # fmt: skip
-                n_rhs += n_ev
+                    rate = 1.0
+                converged, n_iter, rate = _newton(mod, y_pred, psi, cc, wt, _NEWTON_COEF,
+                                                  _ERROR_CONST[order], rate, _NEWTON_MAXITER,
+                                                  fac, jac, work, y_new, d, f, r, dy)  # fmt: skip
+                n_rhs += n_iter
                 if converged or current_jac:
                     break
                 _ev(y_pred, mod, True, f, jac[0], jac[1], jac[2], work)
@@ -291,11 +362,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
                 n_equal = 0
                 have_lu = False
                 continue
-            for i in range(m):
-                for c in range(nz):
-                    wt[i, c] = 1.0 / (atol + rtol * abs(y_new[i, c]))
-                    dy[i, c] = _ERROR_CONST[order] * d[i, c]
-            err = _norm(dy, wt)
+            err = _error(y_new, d, _ERROR_CONST[order], rtol, atol, wt)
             if err > 1.0:
                 safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
                 factor = max(_MIN_FACTOR, safety * err ** (-1.0 / (order + 1)))
@@ -307,13 +374,8 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
         if not accepted:
             code = 6 if ctl[0] != 0.0 else 3
             break
-        ic = 1.0 / cc
-        big = 0.0  # max |y_new - y| (a maximum: the same in any order)
-        for i in range(m):
-            for c in range(nz):
-                # the corrector's own derivative, f(y_new) to the Newton tolerance
-                f[i, c] = (psi[i, c] + d[i, c]) * ic
-                big = max(big, abs(y_new[i, c] - y[i, c]))
+        # the corrector's own derivative, f(y_new) to the Newton tolerance, and max |y_new - y|
+        big = _derivative(psi, d, 1.0 / cc, y_new, y, f, dy)
         secant = big / h * fast
         n_equal += 1
         t = t_new
@@ -338,16 +400,10 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
         safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
         e_m = np.inf
         if order > 1:
-            for i in range(m):
-                for c in range(nz):
-                    dy[i, c] = _ERROR_CONST[order - 1] * D[order, i, c]
-            e_m = _norm(dy, wt)
+            e_m = _scaled_norm(D[order], _ERROR_CONST[order - 1], wt)
         e_p = np.inf
         if order < _MAX_ORDER:
-            for i in range(m):
-                for c in range(nz):
-                    dy[i, c] = _ERROR_CONST[order + 1] * D[order + 2, i, c]
-            e_p = _norm(dy, wt)
+            e_p = _scaled_norm(D[order + 2], _ERROR_CONST[order + 1], wt)
         best, delta = 0.0, 0
         for q in range(3):
             e = e_m if q == 0 else (err if q == 1 else e_p)
@@ -391,6 +447,6 @@ def _fixed_ndf(history, mod, h, n_steps, order):
         _predict(D, order, _ALPHA[order], 0.0, 1.0, y_pred, psi, wt)
         _ev(y_pred, mod, True, f, jac[0], jac[1], jac[2], work)
         _factor(jac[0], jac[1], jac[2], cc, lu, piv, x, pl)
-        _newton(mod, y_pred, psi, cc, wt, 1e-14, 50, fac, jac, work, y, d, f, r, dy)
+        _newton(mod, y_pred, psi, cc, wt, 1e-15, 1.0, 1.0, 50, fac, jac, work, y, d, f, r, dy)
         _advance(D, order, d)
     return D[0].copy()

@@ -635,34 +635,33 @@ def _solve(lu, pl, x, r, out, zc):
         _solve_n(lu, pl, x, r, out, zc)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract", "reassoc"})
 def _observe(y, f, K, sigma):
-    """(S, dS/dt_D) of the full state (the last species 1 - sum y, its rate - sum f): each
-    cell's sums over the species first, then the cells' into two partial sums each (even and
-    odd cells), so that the additions are not one chain of N nz dependent steps."""
+    """(S, dS/dt_D) of the full state (the last species 1 - sum y, its rate - sum f): one
+    species row at a time over the cells, the last species' values and rates built up in two
+    rows of nz, the sums in the compiler's order (vectorised; S is a sum of squares, so the
+    order moves it by round-off only)."""
     m, nz = y.shape
-    var0 = var1 = ds0 = ds1 = 0.0
+    last = np.ones(nz)
+    rate = np.zeros(nz)
+    var = 0.0
+    ds = 0.0
+    for i in range(m):
+        ki = K[i]
+        for c in range(nz):
+            v = y[i, c]
+            g = f[i, c]
+            dev = v - ki
+            var += dev * dev
+            ds += dev * g
+            last[c] -= v
+            rate[c] -= g
+    km = K[m]
     for c in range(nz):
-        last = 1.0
-        rate = 0.0
-        v = 0.0
-        q = 0.0
-        for i in range(m):
-            dev = y[i, c] - K[i]
-            v += dev * dev
-            q += dev * f[i, c]
-            last -= y[i, c]
-            rate -= f[i, c]
-        dev = last - K[m]
-        v += dev * dev
-        q += dev * rate
-        if c % 2 == 0:
-            var0 += v
-            ds0 += q
-        else:
-            var1 += v
-            ds1 += q
-    return (var0 + var1) / nz / sigma, 2.0 * (ds0 + ds1) / nz / sigma
+        dev = last[c] - km
+        var += dev * dev
+        ds += dev * rate[c]
+    return var / nz / sigma, 2.0 * ds / nz / sigma
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

@@ -42,8 +42,24 @@ __all__ = [
 Array = NDArray[np.float64]
 
 
+#: values per temporary in :func:`_variance`: a larger phi (say 201 saved states of 3 species at
+#: nz = 10^5, 480 MB) is taken a block of leading rows at a time, not through temporaries of its
+#: own size (whose fresh pages cost about 1 s there)
+_CHUNK = 1 << 20
+
+
 def _variance(phi: Array, k: Array) -> Array:
-    return np.mean((phi - k[:, None]) ** 2, axis=-1)
+    """mean_z (phi_i - K_i)^2 over the last axis. Each row's mean is numpy's pairwise sum over
+    that row, so the blocks give the same values, to the bit, as one pass."""
+    n_row = phi.shape[-2] * phi.shape[-1]
+    if phi.ndim < 3 or phi.size <= _CHUNK:
+        return np.mean((phi - k[:, None]) ** 2, axis=-1)
+    flat = phi.reshape(-1, *phi.shape[-2:])
+    out = np.empty(flat.shape[:2])
+    step = max(1, _CHUNK // n_row)
+    for a in range(0, flat.shape[0], step):
+        out[a : a + step] = np.mean((flat[a : a + step] - k[:, None]) ** 2, axis=-1)
+    return out.reshape(phi.shape[:-1])
 
 
 def species_segregation(phi: ArrayLike, fractions: ArrayLike) -> Array:

@@ -78,6 +78,7 @@ class MixtureModel:
         self.mixture = mixture
         self.closure = closure
         self.grid = grid or Grid()
+        self._shear_data = shear_profile
         self.n = mixture.n
         self.d = mixture.d
         self.rho = mixture.rho(params.rho_grain)
@@ -137,6 +138,10 @@ class MixtureModel:
         self._colours: list[NDArray[np.intp]] | None = None
 
     # ------------------------------------------------------------------ state <-> fractions
+    def on_grid(self, grid: Grid) -> MixtureModel:
+        """The same model (parameters, mixture, closure, shear data) on another grid."""
+        return MixtureModel(self.params, self.mixture, self.closure, grid, self._shear_data)
+
     def full(self, y: Array) -> Array:
         """All N fractions (N, nz) from the state (N-1, nz) (or flat)."""
         y = np.asarray(y, dtype=float).reshape(self.n - 1, -1)

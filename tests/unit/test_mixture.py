@@ -386,3 +386,18 @@ def test_pair_rates_of_a_list_and_a_permuted_array_agree():
     perm = [2, 0, 1]
     fp = law.pair_rates(phi[perm], np.array(d)[perm], [2500.0] * 3, 10.0, 1000.0, 9.81)
     assert np.allclose(fp, f[np.ix_(perm, perm)], rtol=1e-14, atol=0.0)
+
+
+def test_variances_of_a_large_profile_are_taken_in_blocks_with_the_same_values(monkeypatch):
+    import granmix.mixture_diagnostics as md
+
+    phi = RNG_BLOCKS.uniform(0.0, 1.0, (7, 3, 50))
+    k = phi.mean(axis=(0, 2))
+    whole = md._variance(phi, k)
+    monkeypatch.setattr(md, "_CHUNK", 2 * 3 * 50)  # two saved states a block, the last one alone
+    np.testing.assert_array_equal(md._variance(phi, k), whole)
+    np.testing.assert_array_equal(md._variance(phi[None], k), whole[None])
+    np.testing.assert_allclose(whole, np.var(phi, axis=-1) + (phi.mean(-1) - k) ** 2, rtol=1e-12)
+
+
+RNG_BLOCKS = np.random.default_rng(77)

@@ -164,3 +164,47 @@ def test_spatial_order_two_against_the_additive_exact_steady_state():
 def test_ternary_and_quaternary_converge_at_order_two_to_the_reference(closure, mix):
     rates = _order(closure, mix, reference_steady_state, nzs=(100, 200, 400))
     assert np.all(rates > 1.95), rates
+
+
+def test_a_fine_grids_reference_starts_from_a_coarse_grid_and_is_the_same(monkeypatch):
+    # the shooting's start comes from the discrete steady state on a coarse grid when the
+    # model's is fine (its cost grows with nz); the reference is the shooting solution's either
+    # way, to its tolerance
+    import granmix.exact.mixture_steady as ms
+
+    model = _model(Parameters(), QUATERNARY, "trewhela2021", 2000)
+    grids: list[int] = []
+    steady = MixtureModel.steady_state
+
+    def seen(self, *args, **kwargs):
+        grids.append(self.grid.nz)
+        return steady(self, *args, **kwargs)
+
+    monkeypatch.setattr(MixtureModel, "steady_state", seen)
+    coarse = reference_steady_state(model)
+    assert grids == [ms._START_NZ]
+    monkeypatch.setattr(ms, "_START_NZ", 10**6)
+    full = reference_steady_state(model)
+    assert grids == [250, 2000]
+    assert coarse.S_inf == pytest.approx(full.S_inf, rel=1e-12)
+    np.testing.assert_allclose(coarse.phi_cells, full.phi_cells, rtol=1e-9, atol=1e-12)
+    # the same model on the other grid
+    other = model.on_grid(Grid(300))
+    assert other.grid.nz == 300 and other.closure is model.closure
+    assert other.params is model.params and other.mixture is model.mixture
+
+
+def test_a_coarse_start_that_fails_falls_back_to_the_models_grid(monkeypatch):
+    import granmix.exact.mixture_steady as ms
+
+    model = _model(Parameters(), TERNARY, "trewhela2021", 1200)
+    steady = MixtureModel.steady_state
+
+    def fails_coarse(self, *args, **kwargs):
+        if self.grid.nz != 1200:
+            raise RuntimeError("Newton did not converge in 50 iterations")
+        return steady(self, *args, **kwargs)
+
+    monkeypatch.setattr(MixtureModel, "steady_state", fails_coarse)
+    np.testing.assert_allclose(ms._discrete_start(model),
+                               ms._log_wall_values(steady(model)), rtol=1e-14)  # fmt: skip

@@ -43,7 +43,9 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, root
 from scipy.special import logsumexp
 
+from ..grid import Grid
 from ..mixture_model import MixtureModel
+from ..model import CELL_PECLET_LIMIT
 
 __all__ = [
     "MixtureSteadyState",
@@ -173,7 +175,7 @@ def additive_steady_state(model: MixtureModel, guess: Array | None = None) -> Mi
         if guess is not None:  # a wall value of exactly 0 (round-off) starts at 1e-16
             yield np.log(np.maximum(np.asarray(guess, dtype=float), 1e-16))
         yield np.log(model.mixture.K)  # the depth means K
-        yield _log_wall_values(model.steady_state())  # the discrete steady state's wall values
+        yield _discrete_start(model)  # the discrete steady state's wall values
 
     failure: RuntimeError | None = None
     for log_guess in starts():
@@ -187,6 +189,28 @@ def additive_steady_state(model: MixtureModel, guess: Array | None = None) -> Mi
         raise failure
     sol = shoot(v, model.grid.faces)
     return _result(model, sol, phi_of(0.0, np.append(v, 0.0)), "additive")
+
+
+#: the coarsest grid the shooting's start is taken from, when the model's grid is finer (the
+#: discrete steady state's cost grows with nz: ten species at nz = 2 10^4, 53 s; the start need
+#: only be within discretisation error)
+_START_NZ = 250
+
+
+def _discrete_start(model: MixtureModel) -> Array:
+    """ln phi_i at z = 0 of the discrete steady state (:func:`_log_wall_values`), on the
+    coarsest grid of at least :data:`_START_NZ` cells whose cell Peclet number is at most half
+    the bound :data:`~granmix.model.CELL_PECLET_LIMIT` (a coarse grid near the bound gives a
+    discrete steady state that Newton may not reach), or on the model's own grid where that is
+    no finer, or where the coarse one's steady state is not found."""
+    nz = model.grid.nz
+    coarse = max(_START_NZ, math.ceil(nz * model.cell_peclet / (0.5 * CELL_PECLET_LIMIT)))
+    if coarse < nz:
+        try:
+            return _log_wall_values(model.on_grid(Grid(coarse)).steady_state())
+        except RuntimeError:
+            pass  # the model's own grid
+    return _log_wall_values(model.steady_state())
 
 
 def _log_wall_values(cells: Array) -> Array:
@@ -211,9 +235,11 @@ def reference_steady_state(model: MixtureModel, guess: Array | None = None) -> M
     where that fails.
 
     ``guess``: bottom-wall fractions to start from (default: those of the discrete steady state,
-    :meth:`~granmix.mixture_model.MixtureModel.steady_state`, extrapolated to the wall: a start
-    within discretisation error, so the shooting converges in a few iterations; the result is
-    the shooting solution's, to rtol 1e-12, whatever the start).
+    :meth:`~granmix.mixture_model.MixtureModel.steady_state`, extrapolated to the wall, on a grid
+    of at most :data:`_START_NZ` cells where the cell Peclet number allows
+    (:func:`_discrete_start`): a start within discretisation error, so the shooting converges
+    in a few iterations; the result is the shooting solution's, to rtol 1e-12, whatever the
+    start).
     """
     closure = model.closure
     n, d, h, rho, g = model.n, model.d, model.h, model.rho, model.g
@@ -223,7 +249,7 @@ def reference_steady_state(model: MixtureModel, guess: Array | None = None) -> M
         except RuntimeError:
             pass  # shoot from the wall instead
     if guess is None:
-        log_guess = _log_wall_values(model.steady_state())
+        log_guess = _discrete_start(model)
     else:
         log_guess = np.log(np.maximum(np.asarray(guess, dtype=float), 1e-300))
 

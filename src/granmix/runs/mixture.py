@@ -143,8 +143,10 @@ class MixtureRun(RunView):
         """(t, z) local mean diameter [m]."""
         return np.einsum("k,tkz->tz", self.mixture.d, self.phi)
 
-    @property
+    @cached_property
     def S(self) -> Array:
+        """(t,) the segregation index of the saved states (computed once: at nz = 10^5 each
+        pass over phi costs about 0.5 s)."""
         return mixture_segregation(self.phi, self.mixture.K)
 
     @property

@@ -195,8 +195,24 @@ def cli() -> None:
     "mean); with N species one column per species (the fractions are its depth means). "
     "Replaces --ic.",
 )
+@click.option(
+    "--quiet",
+    is_flag=True,
+    help="No progress line (N species: shown on stderr for a run that lasts over 2 s).",
+)
 def run(
-    size_ratio, ic, nz, method, t_end, params, config, out, plot, shear_profile, initial_profile
+    size_ratio,
+    ic,
+    nz,
+    method,
+    t_end,
+    params,
+    config,
+    out,
+    plot,
+    shear_profile,
+    initial_profile,
+    quiet,
 ) -> None:
     """Simulate one layer from a segregated (or mixed) start, to steady state or --t-end."""
     from .io.config import read_table
@@ -228,6 +244,7 @@ def run(
             out,
             plot,
             start,
+            not quiet,
         )
         return
     phi0 = (
@@ -341,7 +358,7 @@ def _mixture_start(values: dict[str, Any], settings: dict[str, Any], path: Path 
 
 
 def _run_mixture(
-    p, mixture, closure, settings, gdot, ic, nz, method, t_end, out, plot, start
+    p, mixture, closure, settings, gdot, ic, nz, method, t_end, out, plot, start, progress
 ) -> None:
     """``granmix run`` with diameters/fractions: :func:`~granmix.runs.mixture.simulate_mixture`
     (``start``: the initial profile read by :func:`_mixture_start`, or None)."""
@@ -383,6 +400,7 @@ def _run_mixture(
             t_end=t_end,
             shear_profile=gdot,
             closure=closure,
+            progress=progress,
         )
     except SolverError as exc:
         click.echo(f"granmix: solver failed: {exc}", err=True)

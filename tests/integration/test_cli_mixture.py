@@ -103,3 +103,43 @@ def test_initial_profile_file_with_one_column_per_species(tmp_path, capsys):
         main(["run", *TERNARY, "--initial-profile", str(bad)])
     assert exc.value.code == 2
     assert "sum to 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_run_shows_a_progress_line_on_stderr_unless_quiet(quiet, capsys, monkeypatch):
+    # shown once a run has lasted DELAY s (0 here), on stderr only, removed at the end
+    import granmix.runs.mixture as rm
+    import granmix.solvers.mixture_compiled as mc
+
+    monkeypatch.setattr(rm._RunProgress, "DELAY", 0.0)
+    monkeypatch.setattr(mc, "_POLL", 1e-4)  # tick often: the run is short
+    with pytest.raises(SystemExit) as exc:
+        main(["run", *TERNARY, "--nz", "2000", "--t-end", "3000", *(["--quiet"] if quiet else [])])
+    assert exc.value.code == 0
+    got = capsys.readouterr()
+    assert "N=3" in got.out and "granmix run:" not in got.out
+    if quiet:
+        assert "granmix run:" not in got.err
+    else:
+        assert "granmix run:" in got.err and "of 3000 s" in got.err
+
+
+def test_the_progress_line_reports_the_model_time_and_the_api_checks_its_flag():
+    import granmix.runs.mixture as rm
+    from granmix import Mixture, Parameters, simulate_mixture
+    from granmix.params import ParameterError
+
+    report = rm._RunProgress(10.0, 50.0)
+    report(2.0)
+    report(1.0)  # never backwards
+    assert report.bar.n == pytest.approx(20.0)
+    report(9.0)  # clipped to t_end
+    assert report.bar.n == pytest.approx(50.0)
+    report.close()
+    steady = rm._RunProgress(10.0, None)
+    steady(3.0)
+    assert steady.bar.n == pytest.approx(30.0) and steady.bar.total is None
+    steady.close()
+    mix = Mixture([71.5e-6, 100e-6, 143e-6], [0.2, 0.3, 0.5])
+    with pytest.raises(ParameterError, match="progress must be True or False"):
+        simulate_mixture(Parameters(), mix, nz=40, progress="yes")  # type: ignore[arg-type]

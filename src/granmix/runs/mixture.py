@@ -289,6 +289,7 @@ def simulate_mixture(
     throw: bool = True,
     shear_profile: ShearData | None = None,
     closure: str | MixtureClosure | None = None,
+    progress: bool = False,
 ) -> MixtureRun:
     """Simulate the N-species segregation–remixing equation (:mod:`granmix.mixture_model`).
 
@@ -325,9 +326,14 @@ def simulate_mixture(
     closure
         An N-species closure name (:data:`~granmix.mixture_closures.MIXTURE_CLOSURE_REGISTRY`)
         or object; default ``params.closure``.
+    progress
+        Show a status line on stderr (the model time reached, and the share of ``t_end``) for
+        a compiled run that lasts over 2 s (:class:`_RunProgress`); scipy's methods show none.
     """
     if not isinstance(throw, (bool, np.bool_)):
         raise ParameterError(f"throw must be True or False, got {throw!r}")
+    if not isinstance(progress, (bool, np.bool_)):
+        raise ParameterError(f"progress must be True or False, got {progress!r}")
     case = _prepare(params, mixture, ic, nz, method, t_end, solver, shear_profile, closure, False)
     if _uses_compiled(case):
         # the ill-posedness check (numpy, ~4 ms for ten species) runs in this thread while the
@@ -335,13 +341,47 @@ def simulate_mixture(
         # wall time; its warning is given when both are done
         bad: list[float] = []
         check = lambda: bad.append(_ill_posed(case.model))  # noqa: E731
-        traj = integrate_mixture_compiled(case.model, case.phi0, case.solver, None, case.t_diff,
-                                          meanwhile=check)  # fmt: skip
+        report = _RunProgress(case.model.seconds_per_t_diff, t_end) if progress else None
+        try:
+            traj = integrate_mixture_compiled(case.model, case.phi0, case.solver, None,
+                                              case.t_diff, meanwhile=check,
+                                              progress=report)  # fmt: skip
+        finally:
+            if report is not None:
+                report.close()
         _warn_ill_posed(case.model, bad[0])
     else:
         _warn_ill_posed(case.model, _ill_posed(case.model))
         traj = _integrate_scipy(case)
     return _finish(case, traj, throw)
+
+
+class _RunProgress:
+    """A status line on stderr (tqdm, shown once a run has lasted :attr:`DELAY` s, removed at
+    the end): the model time reached in seconds, with a bar of ``t_end`` [s] where given.
+    Called with the loop's time in t_D units."""
+
+    DELAY = 2.0
+
+    def __init__(self, seconds_per_t_diff: float, t_end: float | None) -> None:
+        from tqdm import tqdm
+
+        self.scale = float(seconds_per_t_diff)
+        if t_end is None:
+            fmt = "granmix run: t = {n:.4g} s, to steady state [{elapsed}]"
+        else:
+            fmt = "granmix run: {percentage:3.0f}%|{bar}| t = {n:.4g} of {total:.4g} s [{elapsed}]"
+        self.bar = tqdm(total=t_end, delay=self.DELAY, leave=False, bar_format=fmt)
+
+    def __call__(self, t_diff: float) -> None:
+        t = t_diff * self.scale
+        if self.bar.total is not None:
+            t = min(t, float(self.bar.total))
+        if t > self.bar.n:
+            self.bar.update(t - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 #: :func:`_ill_posed`'s answers by their inputs, the most recent last (at most

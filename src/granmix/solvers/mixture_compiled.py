@@ -403,6 +403,7 @@ def _cancellable(
     tasks: Sequence[Callable[[], _R]],
     ctls: Sequence[Array],
     meanwhile: Callable[[], object] | None = None,
+    tick: Callable[[], object] | None = None,
 ) -> list[_R]:
     """Run each task in a worker thread (the compiled loops release the GIL) while the main
     thread waits in short slices, so that its signal handlers run (SIGTERM raises
@@ -411,8 +412,10 @@ def _cancellable(
     before them in a thread of its own, it held the GIL while they started (up to the 5 ms
     switch interval each). On any exception there, or in a task, every control's
     :data:`_CANCEL` is set, the workers (which stop within a step) are joined, and the
-    exception is re-raised. Outside the main thread (no signal can reach it) a single task
-    runs in the caller's thread, after ``meanwhile``."""
+    exception is re-raised. ``tick`` is called after each slice of the wait (every
+    :data:`_POLL` s: a progress display reads the controls' :data:`_T`). Outside the main
+    thread (no signal can reach it) a single task runs in the caller's thread, after
+    ``meanwhile``, without ticks."""
     if len(tasks) == 1 and threading.current_thread() is not threading.main_thread():
         if meanwhile is not None:
             meanwhile()
@@ -428,6 +431,8 @@ def _cancellable(
             done, pending = wait(pending, timeout=_POLL, return_when=FIRST_EXCEPTION)
             for fut in done:
                 fut.result()  # a task's exception: raise it here (and cancel the others)
+            if tick is not None and pending:
+                tick()
         return [fut.result() for fut in futs]
     except BaseException:
         for ctl in ctls:
@@ -665,13 +670,15 @@ def integrate_mixture_compiled(  # noqa: PLR0913
     t_end: float | None = None,
     scheme: int | None = None,
     meanwhile: Callable[[], object] | None = None,
+    progress: Callable[[float], object] | None = None,
 ) -> MixtureTrajectory:
     """Integrate from ``phi0`` (N, nz) to ``t_end`` (t_D) or to steady state with ``scheme``
     (as :func:`integrate_mixture_batch`), the whole loop in one compiled call (in a worker
     thread: a Ctrl-C or SIGTERM stops it within a step). S and dS/dt_D are the
     :mod:`granmix.mixture_diagnostics` formulas, computed in the loop (``observe`` is accepted
     for the scipy loop's signature and not called). ``meanwhile`` is called in this thread
-    while the loop runs (:func:`_cancellable`)."""
+    while the loop runs (:func:`_cancellable`), and ``progress`` with the loop's time t_D
+    about every :data:`_POLL` s after that."""
     start = time.perf_counter()
     kern = _bound(model, phi0)
     args = (
@@ -689,7 +696,8 @@ def integrate_mixture_compiled(  # noqa: PLR0913
         task = partial(_integrate_bdf, *args, *opts, solver.n_out, ctl, states)
     else:
         task = partial(_integrate, *args, *opts, solver.n_out, code == RODAS4, ctl, states)
-    (out,) = _cancellable([task], [ctl], meanwhile)
+    tick = None if progress is None else (lambda: progress(float(ctl[_T])))
+    (out,) = _cancellable([task], [ctl], meanwhile, tick)
     return _trajectory(model, out, solver, time.perf_counter() - start, copy=False)
 
 

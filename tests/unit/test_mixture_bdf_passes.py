@@ -83,9 +83,13 @@ def test_newton_gives_up_on_a_residual_that_is_not_finite():
     bufs = [np.empty((m, nz)) for _ in range(5)]
     psi = np.zeros((m, nz))
     ok, its, _ = bdf._newton(kern.args, y0, psi, 1e-3, wt, 0.01, 1.0, 1.0, 4, fac, jac, work,
-                             *bufs)  # fmt: skip
+                             *bufs, np.inf)  # fmt: skip
     assert ok and its >= 1
+    # an absolute bound on the remaining error that round-off cannot meet: not converged
+    ok, its, _ = bdf._newton(kern.args, y0, psi, 1e-3, wt, 0.01, 1.0, 1.0, 4, fac, jac, work,
+                             *bufs, 1e-300)  # fmt: skip
+    assert not ok and its == 4
     psi[2, 7] = np.inf
     ok, its, _ = bdf._newton(kern.args, y0, psi, 1e-3, wt, 0.01, 1.0, 1.0, 4, fac, jac, work,
-                             *bufs)  # fmt: skip
+                             *bufs, np.inf)  # fmt: skip
     assert not ok and its == 1

@@ -185,3 +185,14 @@ def test_ndf_single_run_is_the_batch_run_and_stops_on_t_end():
     assert np.max(np.abs(run.mass - mix.K[None, :])) < 1e-12
     end = simulate_mixture(Parameters(), mix, nz=80, t_end=2.0)
     assert end.status == "t_end" and end.t[-1] == pytest.approx(2.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("d", [[10e-6, 300e-6], [10e-6, 100e-6, 300e-6]])
+def test_ndf_reaches_the_steady_test_at_high_peclet(d):
+    # Pe ~ 7000 (R_d = 30 overall, nz = 6925): the steady test divides each step's change by h
+    # and multiplies by Pe, so Newton's remaining error must shrink with it near steady state
+    # (without that bound these runs reached t_bound unsteady)
+    k = [0.5, 0.5] if len(d) == 2 else [0.2, 0.3, 0.5]
+    run = simulate_mixture(Parameters(), Mixture(d, k), throw=False)
+    assert run.status == "steady", run.trajectory.message
+    assert np.max(np.abs(run.mass - run.mixture.K[None, :])) < 1e-12

@@ -60,6 +60,14 @@ _NEWTON_COEF = 0.01
 #: CVODE's ratio of successive corrections taken as divergence, and its bound on how fast the
 #: rate estimate may fall from one iteration to the next
 _RDIV, _CRDOWN = 2.0, 0.3
+#: a run to steady state is near it once the last step's secant (max |dy| / h, t_hat units) is
+#: under this many steady_tol: Newton's remaining error must then stay under half of
+#: steady_tol h / fast in every value (or :data:`_ABS_FLOOR`, within round-off's reach).
+#: Without it, runs with R_d = 30 (nz = 6925, Pe ~ 7000) had their secant held above
+#: steady_tol by the unconverged corrections (about 1e-8 a step, against the 7e-10 the test
+#: needs at h = 500) and ended at t_bound, unsteady; with the bound from 100 steady_tol on, a
+#: two-species one still did (its secant stayed above 1e-6 until the last step)
+_NEAR_STEADY, _ABS_FLOOR = 1e4, 1e-13
 #: bounds of one step-size change
 _MIN_FACTOR, _MAX_FACTOR = 0.2, 10.0
 #: the factorisation of M = I - c J is kept while ``|c / c_lu - 1|`` <= this (c_lu its c):
@@ -120,35 +128,45 @@ def _change_d(D, order, factor, ru, rm, um, new):
                 D[k, i, c] = new[k, i, c]
 
 
-#: the flags of the passes whose sums run in any order (norms): the compiler may then keep
-#: several partial sums in vector registers (the order is fixed by the compiled code, so a run
-#: repeats to the bit); every other kernel keeps its sums in program order
-_REDUCE = {"contract", "reassoc"}
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def _total(acc):
+    """sum of ``acc`` in four interleaved partial sums, in a fixed order."""
+    n = acc.size
+    a0 = a1 = a2 = a3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        a0 += acc[k]
+        a1 += acc[k + 1]
+        a2 += acc[k + 2]
+        a3 += acc[k + 3]
+        k += 4
+    while k < n:
+        a0 += acc[k]
+        k += 1
+    return (a0 + a1) + (a2 + a3)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath=_REDUCE)
-def _norm(x, wt):
-    """The RMS norm of x wt over every value (``wt`` = 1 / (atol + rtol ``|y|``), the
-    reciprocal error scale, set once a step: each norm is then multiplications, with no
-    division), the sum in the compiler's order (vectorised: the step control's norm is about 1,
-    so the order of the sums moves it by round-off only)."""
-    v, w = x.reshape(-1), wt.reshape(-1)
-    acc = 0.0
-    for k in range(v.size):
-        e = v[k] * w[k]
-        acc += e * e
-    return np.sqrt(acc / v.size)
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath=_REDUCE)
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _scaled_norm(x, s, wt):
-    """:func:`_norm` (s x, wt), without forming s x."""
-    v, w = x.reshape(-1), wt.reshape(-1)
-    acc = 0.0
-    for k in range(v.size):
-        e = (s * v[k]) * w[k]
-        acc += e * e
-    return np.sqrt(acc / v.size)
+    """The RMS norm of s x wt over every value of x (N-1, nz) (``wt`` = 1 / (atol + rtol
+    ``|y|``), the reciprocal error scale, set once a step: each norm is then multiplications,
+    with no division). Each cell's squares are summed over the species in a row of nz (a
+    vectorised pass: the lanes are cells, so each cell's sum runs in program order), then the
+    cells in :func:`_total`: a fixed order whatever the compiler vectorises, so a case gives
+    the same steps in a batch as alone."""
+    m, nz = x.shape
+    acc = np.zeros(nz)
+    for i in range(m):
+        for c in range(nz):
+            e = (s * x[i, c]) * wt[i, c]
+            acc[c] += e * e
+    return np.sqrt(_total(acc) / (m * nz))
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _norm(x, wt):
+    """:func:`_scaled_norm` (x, 1, wt)."""
+    return _scaled_norm(x, 1.0, wt)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -215,15 +233,17 @@ def _predict(D, order, a_k, rtol, atol, y_pred, psi, wt):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def _newton(mod, y_pred, psi, cc, wt, coef, ec, rate, maxiter, fac, jac, work, y, d, f, r, dy):
+def _newton(mod, y_pred, psi, cc, wt, coef, ec, rate, maxiter, fac, jac, work, y, d, f, r, dy,  # noqa: PLR0913
+            abs_tol):  # fmt: skip
     """Modified Newton on c f(y) - psi - d = 0, d = y - y_p, from y = y_p with the factors
     ``fac`` of M, with CVODE's convergence test (:data:`_NEWTON_COEF`): converged when
     ``ec`` min(1, R) ``|dy|`` <= ``coef`` (``ec`` the order's error constant), the rate R =
     max(:data:`_CRDOWN` R, ``|dy| / |dy_prev|``) updated from the second iteration on and
-    ``rate`` on the first (the rate of the last iteration before, 1 after a new factorisation).
-    Gives up after ``maxiter`` iterations, on a correction :data:`_RDIV` times the one before,
-    or on a non-finite residual. Returns (converged, iterations, rate); y and d hold the
-    iterate."""
+    ``rate`` on the first (the rate of the last iteration before, 1 after a new factorisation),
+    and min(1, R) max ``|dy|`` <= ``abs_tol`` (the iteration's remaining error in every value:
+    near steady state, small beside what the steady test measures; inf elsewhere). Gives up
+    after ``maxiter`` iterations, on a correction :data:`_RDIV` times the one before, or on a
+    non-finite residual. Returns (converged, iterations, rate); y and d hold the iterate."""
     lu, piv, x, pl, zc = fac
     m, nz = y.shape
     for i in range(m):
@@ -249,7 +269,9 @@ def _newton(mod, y_pred, psi, cc, wt, coef, ec, rate, maxiter, fac, jac, work, y
             if dy_norm > _RDIV * dy_old:
                 return False, k + 1, rate
             rate = max(_CRDOWN * rate, dy_norm / dy_old)
-        if ec * min(1.0, rate) * dy_norm <= coef:
+        if ec * min(1.0, rate) * dy_norm <= coef and (
+            abs_tol == np.inf or min(1.0, rate) * _max_abs(dy) <= abs_tol
+        ):
             return True, k + 1, rate
         dy_old = dy_norm
     return False, maxiter, rate
@@ -304,6 +326,7 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
     order, n_equal = 1, 0
     have_lu = False
     c_lu = rate = 1.0
+    secant = np.inf  # the last accepted step's max |dy| / h (in t_hat units)
     n_steps, n_rhs, n_jac = 0, 1, 1
     while True:
         code = _stop(ctl, n_steps, max_steps)
@@ -331,6 +354,12 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
             h = t_new - t
             a_k = _ALPHA[order]
             cc = h / a_k
+            # near steady state, the iteration's remaining error must stay small beside the
+            # change the steady test looks for (max |dy| over a step below steady_tol h/fast):
+            # the test's floor would otherwise be Newton's, and a run could end at t_bound
+            abs_tol = np.inf
+            if to_steady and secant < _NEAR_STEADY * steady_tol:
+                abs_tol = max(0.5 * steady_tol * h / fast, _ABS_FLOOR)
             _predict(D, order, a_k, rtol, atol, y_pred, psi, wt)
             ahead = False  # a growing step moved c: factorise ahead of it
             if have_lu and abs(cc / c_lu - 1.0) > _DGMAX:
@@ -347,7 +376,8 @@ def _integrate_bdf(y0, mod, K, fast, t_bound, to_steady, rtol, atol, steady_tol,
                     rate = 1.0
                 converged, n_iter, rate = _newton(mod, y_pred, psi, cc, wt, _NEWTON_COEF,
                                                   _ERROR_CONST[order], rate, _NEWTON_MAXITER,
-                                                  fac, jac, work, y_new, d, f, r, dy)  # fmt: skip
+                                                  fac, jac, work, y_new, d, f, r, dy,
+                                                  abs_tol)  # fmt: skip
                 n_rhs += n_iter
                 if converged or current_jac:
                     break
@@ -447,6 +477,7 @@ def _fixed_ndf(history, mod, h, n_steps, order):
         _predict(D, order, _ALPHA[order], 0.0, 1.0, y_pred, psi, wt)
         _ev(y_pred, mod, True, f, jac[0], jac[1], jac[2], work)
         _factor(jac[0], jac[1], jac[2], cc, lu, piv, x, pl)
-        _newton(mod, y_pred, psi, cc, wt, 1e-15, 1.0, 1.0, 50, fac, jac, work, y, d, f, r, dy)
+        _newton(mod, y_pred, psi, cc, wt, 1e-15, 1.0, 1.0, 50, fac, jac, work, y, d, f, r, dy,
+                np.inf)
         _advance(D, order, d)
     return D[0].copy()

@@ -635,33 +635,44 @@ def _solve(lu, pl, x, r, out, zc):
         _solve_n(lu, pl, x, r, out, zc)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract", "reassoc"})
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _observe(y, f, K, sigma):
     """(S, dS/dt_D) of the full state (the last species 1 - sum y, its rate - sum f): one
-    species row at a time over the cells, the last species' values and rates built up in two
-    rows of nz, the sums in the compiler's order (vectorised; S is a sum of squares, so the
-    order moves it by round-off only)."""
+    species row at a time over the cells, each cell's sums built up in rows of nz (a vectorised
+    pass whose lanes are cells, each summed in program order), then the cells in four
+    interleaved partial sums: a fixed order, whatever the compiler vectorises."""
     m, nz = y.shape
     last = np.ones(nz)
     rate = np.zeros(nz)
-    var = 0.0
-    ds = 0.0
+    var = np.zeros(nz)
+    ds = np.zeros(nz)
     for i in range(m):
         ki = K[i]
         for c in range(nz):
             v = y[i, c]
             g = f[i, c]
             dev = v - ki
-            var += dev * dev
-            ds += dev * g
+            var[c] += dev * dev
+            ds[c] += dev * g
             last[c] -= v
             rate[c] -= g
     km = K[m]
     for c in range(nz):
         dev = last[c] - km
-        var += dev * dev
-        ds += dev * rate[c]
-    return var / nz / sigma, 2.0 * ds / nz / sigma
+        var[c] += dev * dev
+        ds[c] += dev * rate[c]
+    v0 = v1 = v2 = v3 = q0 = q1 = q2 = q3 = 0.0
+    c = 0
+    while c + 4 <= nz:
+        v0, v1, v2, v3 = v0 + var[c], v1 + var[c + 1], v2 + var[c + 2], v3 + var[c + 3]
+        q0, q1, q2, q3 = q0 + ds[c], q1 + ds[c + 1], q2 + ds[c + 2], q3 + ds[c + 3]
+        c += 4
+    while c < nz:
+        v0 += var[c]
+        q0 += ds[c]
+        c += 1
+    s_var, s_ds = (v0 + v1) + (v2 + v3), (q0 + q1) + (q2 + q3)
+    return s_var / nz / sigma, 2.0 * s_ds / nz / sigma
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

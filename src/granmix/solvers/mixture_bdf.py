@@ -40,6 +40,7 @@ from .mixture_kernels import (
     _record,
     _solve,
     _stop,
+    _total,
 )
 from .mixture_kernels import _work_nb as _work
 
@@ -126,24 +127,6 @@ def _change_d(D, order, factor, ru, rm, um, new):
         for k in range(1, order + 1):
             for c in range(nz):
                 D[k, i, c] = new[k, i, c]
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"}, inline="always")
-def _total(acc):
-    """sum of ``acc`` in four interleaved partial sums, in a fixed order."""
-    n = acc.size
-    a0 = a1 = a2 = a3 = 0.0
-    k = 0
-    while k + 4 <= n:
-        a0 += acc[k]
-        a1 += acc[k + 1]
-        a2 += acc[k + 2]
-        a3 += acc[k + 3]
-        k += 4
-    while k < n:
-        a0 += acc[k]
-        k += 1
-    return (a0 + a1) + (a2 + a3)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

@@ -635,12 +635,31 @@ def _solve(lu, pl, x, r, out, zc):
         _solve_n(lu, pl, x, r, out, zc)
 
 
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def _total(acc):
+    """sum of ``acc`` in four interleaved partial sums, in a fixed order."""
+    n = acc.size
+    a0 = a1 = a2 = a3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        a0 += acc[k]
+        a1 += acc[k + 1]
+        a2 += acc[k + 2]
+        a3 += acc[k + 3]
+        k += 4
+    while k < n:
+        a0 += acc[k]
+        k += 1
+    return (a0 + a1) + (a2 + a3)
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def _observe(y, f, K, sigma):
     """(S, dS/dt_D) of the full state (the last species 1 - sum y, its rate - sum f): one
     species row at a time over the cells, each cell's sums built up in rows of nz (a vectorised
     pass whose lanes are cells, each summed in program order), then the cells in four
-    interleaved partial sums: a fixed order, whatever the compiler vectorises."""
+    interleaved partial sums (:func:`_total`): a fixed order, whatever the compiler
+    vectorises."""
     m, nz = y.shape
     last = np.ones(nz)
     rate = np.zeros(nz)
@@ -661,18 +680,7 @@ def _observe(y, f, K, sigma):
         dev = last[c] - km
         var[c] += dev * dev
         ds[c] += dev * rate[c]
-    v0 = v1 = v2 = v3 = q0 = q1 = q2 = q3 = 0.0
-    c = 0
-    while c + 4 <= nz:
-        v0, v1, v2, v3 = v0 + var[c], v1 + var[c + 1], v2 + var[c + 2], v3 + var[c + 3]
-        q0, q1, q2, q3 = q0 + ds[c], q1 + ds[c + 1], q2 + ds[c + 2], q3 + ds[c + 3]
-        c += 4
-    while c < nz:
-        v0 += var[c]
-        q0 += ds[c]
-        c += 1
-    s_var, s_ds = (v0 + v1) + (v2 + v3), (q0 + q1) + (q2 + q3)
-    return s_var / nz / sigma, 2.0 * s_ds / nz / sigma
+    return _total(var) / nz / sigma, 2.0 * _total(ds) / nz / sigma
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

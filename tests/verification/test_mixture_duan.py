@@ -71,6 +71,21 @@ def test_second_order_convergence_to_the_two_species_reference():
     assert np.all(orders > 1.8), (errs, orders)
 
 
+@pytest.mark.parametrize("r_d", [1.5, 2.0])
+@pytest.mark.parametrize("r_rho", [2.5, 3.0, 3.5])
+def test_the_reference_at_the_equilibrium_concentration_is_uniform(r_d, r_rho):
+    # phi = K is then a fixed point of the level-height ODE, unstable one way: round-off in
+    # phi(u_k) grows along it (at R_d = 2, R_rho = 3 from a level height at the bottom the top
+    # reached phi_0 = 1 - 4e-14), so the level height is taken at the wall where it does not
+    c_eq = float(equilibrium_fraction(r_d, r_rho))
+    mix = Mixture([1e-3, 1e-3 * r_d], [1 - c_eq, c_eq], [2500.0, 2500 * r_rho])
+    model = MixtureModel(P, mix, make_mixture_closure("duan2021", P, mix.K), Grid(250))
+    ref = reference_steady_state(model)
+    assert ref.method == "levels"
+    assert ref.S_inf < 1e-12
+    assert np.max(np.abs(ref.phi_cells - mix.K[:, None])) < 1e-10  # cell means of the quadrature
+
+
 def test_a_density_contrasted_ternary_conserves_mass_and_is_flagged_ill_posed():
     mix = Mixture([1e-3, 1.4e-3, 2e-3], [0.3, 0.3, 0.4], [2500.0, 4000.0, 7000.0])
     runs = []

@@ -273,6 +273,10 @@ def reference_steady_state(model: MixtureModel, guess: Array | None = None) -> M
     return _result(model, sol, _softmax(np.append(v, 0.0)), "shooting")
 
 
+#: a level height's mass excess this small is round-off (the mass of species 0 is K_0 <= 1)
+_LEVEL_MASS_TOL = 1e-14
+
+
 def _two_species_levels(model: MixtureModel) -> MixtureSteadyState:
     r"""N = 2 solved about the height z_k where phi_0 = K_0 (the bidisperse exact solution's
     way, :mod:`granmix.exact.steady`): u = ln(phi_0/phi_1) obeys du/dz_hat = -h f_01 / D,
@@ -310,9 +314,17 @@ def _two_species_levels(model: MixtureModel) -> MixtureSteadyState:
         return float(up.y[1, -1] - down.y[1, -1]) - k0  # type: ignore[attr-defined]
 
     lo, hi = 1e-12, 1.0 - 1e-12
-    if excess(lo) * excess(hi) > 0:
+    e_lo, e_hi = excess(lo), excess(hi)
+    if e_lo * e_hi <= 0:
+        zk = brentq(excess, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    elif min(abs(e_lo), abs(e_hi)) <= _LEVEL_MASS_TOL:
+        # the level height at a wall, to round-off: a rate that vanishes at phi = K at every
+        # height (a neutral composition, such as duan2021's c_l,eq) gives a uniform profile, from
+        # any level height in exact arithmetic; but phi = K is then a fixed point of the ODE,
+        # unstable one way, where round-off in phi(u_k) grows (e_lo 0.075, e_hi 1e-16 at c_l,eq)
+        zk = lo if abs(e_lo) < abs(e_hi) else hi
+    else:
         raise RuntimeError("steady-state mass conditions not met (no level height in (0, 1))")
-    zk = brentq(excess, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
     down, up = halves(zk, True)
     yd, yu = np.asarray(down.y)[:, ::-1], np.asarray(up.y)  # type: ignore[attr-defined]
     bottom = np.asarray(down.y)[:, -1]  # type: ignore[attr-defined]

@@ -37,6 +37,10 @@ def test_run_writes_the_n_species_file_and_figure(tmp_path, capsys):
     assert list(ds["species"].values) == [0, 1, 2]
     np.testing.assert_allclose(ds["diameter"].values, [71.5e-6, 100e-6, 143e-6])
     np.testing.assert_allclose(ds["density"].values, 2500.0)
+    # the issue's contract: coordinates on species, so that each species' variables carry them
+    for name in ("diameter", "density", "fraction"):
+        assert name in ds.coords and ds[name].dims == ("species",)
+    np.testing.assert_allclose(ds["phi"].sel(species=2)["diameter"].values, 143e-6)
     for name in ("dbar", "S", "S_species", "M", "S_inf", "S_inf_exact", "tau_m", "delta_m_pair"):
         assert name in ds, name
     assert ds["S"].attrs["long_name"] == VARIABLES["S_mixture"].long_name

@@ -208,12 +208,13 @@ class MixtureRun(RunView):
             "z": variable("z", z_hat * model.h),
             "z_hat": variable("z_hat", z_hat),
             "species": variable("species", np.arange(n), dtype=None),
-            "pair": variable("pair", np.arange(n - 1), dtype=None),
-        }
-        data = {
+            # coordinates on species, so that every per-species variable carries them
             "diameter": variable("diameter", mix.d),
             "density": variable("density", model.rho),
             "fraction": variable("fraction", mix.K),
+            "pair": variable("pair", np.arange(n - 1), dtype=None),
+        }
+        data = {
             "phi": variable("phi", self.phi),
             "phi_exact": variable("phi_exact", exact),
             "dbar": variable("dbar", self.dbar),

@@ -328,9 +328,7 @@ def test_a_sweep_into_a_folder_of_another_sweep_says_the_store_keeps_its_cases(
     )
 
 
-def test_sweep_nc_holds_the_time_to_steady_state_and_the_steps_as_summary_csv(
-    clean, tmp_path
-):
+def test_sweep_nc_holds_the_time_to_steady_state_and_the_steps_as_summary_csv(clean, tmp_path):
     rows = {r["case_id"]: r for r in _summary(clean)}
     with xr.open_dataset(clean / "sweep.nc") as ds:
         assert set(ds["status"].values) == {"steady"}

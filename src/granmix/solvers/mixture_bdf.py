@@ -460,7 +460,8 @@ def _fixed_ndf(history, mod, h, n_steps, order):
         _predict(D, order, _ALPHA[order], 0.0, 1.0, y_pred, psi, wt)
         _ev(y_pred, mod, True, f, jac[0], jac[1], jac[2], work)
         _factor(jac[0], jac[1], jac[2], cc, lu, piv, x, pl)
-        _newton(mod, y_pred, psi, cc, wt, 1e-15, 1.0, 1.0, 50, fac, jac, work, y, d, f, r, dy,
-                np.inf)
+        _newton(
+            mod, y_pred, psi, cc, wt, 1e-15, 1.0, 1.0, 50, fac, jac, work, y, d, f, r, dy, np.inf
+        )
         _advance(D, order, d)
     return D[0].copy()
